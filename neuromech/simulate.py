@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> None:
 
     ap = argparse.ArgumentParser(prog="python -m neuromech.simulate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--participant", default="1", help="shipped participant number or a TOML file")
+    ap.add_argument("--participant", default="1", help="shipped participant number or name (1, WBDS01) or a TOML file")
     ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
     ap.add_argument("--out", required=True, help="output folder")
@@ -248,7 +248,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     try:
         cfg = SimConfig(dt=args.dt, substeps=args.record_every)
-        src = participant_file(int(args.participant)) if args.participant.isdigit() else Path(args.participant)
+        src = Path(args.participant) if args.participant.endswith(".toml") else participant_file(args.participant)
         part = load_participant(src)
         p = load_params(args.params, body_params(part))
     except (ValueError, FileNotFoundError) as e:
