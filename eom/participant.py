@@ -199,16 +199,35 @@ def load_participant(path: str | Path) -> Participant:
     return Participant(**data)
 
 
-def participant_file(n: int) -> Path:
-    """Path of the shipped participant file ``eom/participants/pNN.toml`` (n >= 1)."""
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"participant number n must be a positive integer, got {n!r}")
+def participant_file(n: int | str) -> Path:
+    """Path of a shipped participant file in ``eom/participants/``.
+
+    ``n``: a number (``1`` or ``"1"`` -> ``p01.toml``) or a file stem (``"WBDS01"`` ->
+    ``WBDS01.toml``, ``"p01"``).  Unknown names raise FileNotFoundError listing the shipped ones.
+    """
+    if isinstance(n, str) and n.strip().isdigit():
+        n = int(n)
+    if isinstance(n, bool) or not isinstance(n, int | str):
+        raise ValueError(f"participant must be a positive integer or a shipped file name, got {n!r}")
+    if isinstance(n, int):
+        if n < 1:
+            raise ValueError(f"participant number n must be a positive integer, got {n!r}")
+        stem = f"p{n:02d}"
+    else:
+        stem = n.strip().removesuffix(".toml")
+        if not stem or "/" in stem or "\\" in stem:
+            raise ValueError(f"participant name must be a shipped file name such as 'WBDS01', got {n!r}")
     folder = Path(str(files("eom.participants")))
-    path = folder / f"p{n:02d}.toml"
+    path = folder / f"{stem}.toml"
     if not path.is_file():
-        shipped = sorted(p.name for p in folder.glob("p*.toml"))
+        shipped = sorted(p.name for p in folder.glob("*.toml"))
         raise FileNotFoundError(f"no shipped participant file {path.name}; shipped: {shipped}")
     return path
+
+
+def shipped_participants() -> list[str]:
+    """Names (file stems) of the shipped participant files, sorted."""
+    return sorted(p.stem for p in Path(str(files("eom.participants"))).glob("*.toml"))
 
 
 @cache
