@@ -9,6 +9,7 @@ See :mod:`eom.functions` for the function signatures and :mod:`eom.compile` for 
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -22,8 +23,13 @@ BODY_SOURCES: tuple[Path, ...] = tuple(
 )
 
 
+@lru_cache(maxsize=8)
 def load_body(backend: Backend = "auto", verbose: bool = False) -> dict[str, ca.Function]:
-    """All body functions (:data:`eom.functions.BODY_FUNCTION_NAMES`), compiled and cached."""
+    """All body functions (:data:`eom.functions.BODY_FUNCTION_NAMES`), compiled and cached.
+
+    Memoised per process: the first call hashes the sources, asks the compiler for its version
+    and loads the library; later calls return the same dict (do not modify it).  A source edit
+    in a running process needs ``load_body.cache_clear()``."""
     from eom.functions import body_functions
 
     return load_or_build("body", body_functions, BODY_SOURCES, backend=backend, verbose=verbose)

@@ -41,6 +41,7 @@ import csv
 import io
 import math
 from dataclasses import dataclass, field
+from functools import cache
 from importlib.resources import files
 
 import numpy as np
@@ -152,10 +153,17 @@ def _to_float(text: str) -> float:
 
 def load_reference(name: str) -> ReferenceData:
     """Load a shipped reference data set (``"winter1991_normal_cadence"`` or
-    ``"dorschky2019_p01_walking"``, or a short alias) as a :class:`ReferenceData`."""
-    key = _ALIASES.get(name, name)
+    ``"dorschky2019_p01_walking"``, or a short alias) as a :class:`ReferenceData`.
+
+    Parsed once per process and data set (every simulation's start and summary use it); the
+    returned object and its arrays are shared and read-only (copy before modifying)."""
+    return _load_reference(_ALIASES.get(name, name))
+
+
+@cache
+def _load_reference(key: str) -> ReferenceData:
     if key not in DATASETS:
-        raise KeyError(f"unknown reference data set {name!r}; known: {sorted(DATASETS)}")
+        raise KeyError(f"unknown reference data set {key!r}; known: {sorted(DATASETS)}")
     folder, cycle_csv, summary_csv = DATASETS[key]
 
     rows = list(csv.reader(io.StringIO(_read_text(folder, cycle_csv))))
@@ -177,6 +185,8 @@ def load_reference(name: str) -> ReferenceData:
         summary[r["quantity"]] = (raw if math.isnan(value) else value, _to_float(r.get("sd", "")),
                                   r.get("note", ""))
 
+    for arr in (pct, *mean.values(), *sd.values()):
+        arr.setflags(write=False)
     return ReferenceData(
         name=key,
         gait_cycle_pct=pct,
