@@ -4,6 +4,8 @@ States are stored as floats (1, 2, 3, ...) in the simulation state and updated o
 from gait events detected in that step:
 
 * ankle: 1 heel strike -> (foot flat) 2 -> (toe off) 3 -> (heel strike) 1.
+  Foot flat is the ball (forefoot) loaded while the foot is in contact, so a landing on the
+  ball is foot flat at once and starts stance.
   State 1 engages the ankle dorsiflexor (AD); state 2 runs the soleus (APF) reflexes;
   state 3 holds the ankle with a low-gain PD.
 * knee: 1 -> (maximum knee flexion in stance) 2 -> (toe off) 3 -> (knee angle down to
@@ -13,7 +15,12 @@ from gait events detected in that step:
 
 Safety transitions, our addition so a missed event cannot lock a machine: a heel strike
 moves knee states 3 and 4 to 1; a toe off moves ankle state 1 to 3 and knee states 1 and 2
-to 3.  The knee's "maximum swing flexion passed" flag is part of the state.  Also ours:
+to 3.  A touchdown counts as a heel strike only after ``swing_min`` seconds of swing
+(:func:`foot_contact`): a swing foot that scuffs the ground early in swing neither resets the
+knee machine (which would lock the swinging knee with the knee extensor) nor ends swing
+control.  The knee's 1 -> 2 transition ("maximum knee flexion during stance") needs the foot
+in contact, so a knee that flexes again in late swing does not engage AKP in the air.
+The knee's "maximum swing flexion passed" flag is part of the state.  Also ours:
 contact events are debounced (:func:`foot_contact`) and the knee's velocity events (maximum
 flexion/extension) count only after ``knee_refractory`` seconds in the current knee state,
 so velocity jitter right after a transition cannot fire them.
@@ -34,13 +41,14 @@ def ankle_next(state, heel_strike, foot_flat, toe_off):
     return ca.if_else(ca.logic_and(_is(s2, 3), heel_strike), 1.0, s2)
 
 
-def knee_next(state, swing_flexed, heel_strike, toe_off, max_flexion, max_extension, below_ref):
+def knee_next(state, swing_flexed, heel_strike, toe_off, max_flexion, max_extension, below_ref, in_contact=1.0):
     """Return (state_next, swing_flexed_next).
 
     ``max_flexion``/``max_extension``: the knee velocity changed sign this step (flexing to
-    extending / extending to flexing); ``below_ref``: knee angle <= knee_ref.
+    extending / extending to flexing); ``below_ref``: knee angle <= knee_ref; ``in_contact``:
+    the foot is in (debounced) ground contact, required for 1 -> 2.
     """
-    in_stance_1 = _is(state, 1)
+    in_stance_1 = ca.logic_and(_is(state, 1), in_contact > 0.5)
     s = ca.if_else(ca.logic_and(in_stance_1, ca.logic_and(max_flexion, ca.logic_not(heel_strike))), 2.0, state)
     s = ca.if_else(ca.logic_and(ca.logic_or(_is(s, 1), _is(s, 2)), toe_off), 3.0, s)
     flexed = ca.if_else(ca.logic_and(_is(s, 3), max_flexion), 1.0, swing_flexed)
@@ -51,20 +59,25 @@ def knee_next(state, swing_flexed, heel_strike, toe_off, max_flexion, max_extens
     return s, flexed
 
 
-def foot_contact(loaded, off_time, raw_loaded, dt, debounce):
-    """Debounced foot contact: returns ``(heel_strike, toe_off, loaded_next, off_time_next)``.
+def foot_contact(loaded, off_time, swing_time, raw_loaded, dt, debounce, swing_min=0.0):
+    """Debounced foot contact.
 
+    Returns ``(heel_strike, toe_off, loaded_next, off_time_next, swing_time_next)``.
     ``raw_loaded``: the foot's load exceeds the threshold at this step.  A heel strike is the
-    first loaded step of an unloaded foot; a toe off needs ``debounce`` seconds of continuous
-    unloading (``off_time`` counts them), so a foot bouncing on the stiff contact does not
-    toggle the state machines (our addition; detection of toe off lags by ``debounce``).
+    first loaded step of a foot in swing once it has been in swing (``swing_time``, s since
+    toe off) for ``swing_min`` s; a touchdown earlier in swing is a scuff and fires nothing (if
+    the foot is still loaded when ``swing_min`` is reached, the heel strike fires then).  A toe
+    off needs ``debounce`` seconds of continuous unloading (``off_time`` counts them), so a foot
+    bouncing on the stiff contact does not toggle the state machines (our additions; detection
+    of toe off lags by ``debounce``).
     """
     off_next = ca.if_else(raw_loaded, 0.0, off_time + dt)
     was = loaded > 0.5
-    heel_strike = ca.logic_and(ca.logic_not(was), raw_loaded)
+    heel_strike = ca.logic_and(ca.logic_and(ca.logic_not(was), raw_loaded), swing_time >= swing_min - 1e-12)
     toe_off = ca.logic_and(was, off_next >= debounce - 1e-12)
     loaded_next = ca.if_else(toe_off, 0.0, ca.if_else(heel_strike, 1.0, loaded))
-    return heel_strike, toe_off, loaded_next, off_next
+    swing_next = ca.if_else(loaded_next > 0.5, 0.0, swing_time + dt)
+    return heel_strike, toe_off, loaded_next, off_next, swing_next
 
 
 def hip_next(state, foot_flat, toe_off):

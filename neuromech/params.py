@@ -60,6 +60,9 @@ def _est_k(unit: str) -> float:
 
 
 _EST = "est. from Winter 1991 moments (STIFFNESS_ESTIMATES)"
+_HIP_LOPT = ("G&H 0.11 m / rho with G&H's rho = 0.5: G&H lengthen the hip MTUs by rho r dtheta but apply r F; "
+             "one arm r for length and torque (F dl = -tau dtheta) with l_opt / rho keeps their fibre excursion "
+             "per radian (0.45 l_opt/rad), torque capacity and joint-velocity range")
 
 NEURO_PARAMS: tuple[ParamSpec, ...] = (
     # --- Hill-type muscles: soleus (APF), gluteus (HE), hip flexors (HF) ---------------
@@ -69,12 +72,12 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("APF_l_slack", "m", "soleus tendon slack length", 0.26, 0.05, 0.6, _GH),
     _k("APF_k", 4000.0 / (0.04 * 0.26), "soleus tendon stiffness (F_max at 4 % strain)", _GH + " eps_ref = 0.04"),
     _p("HE_f_max", "N", "hip extensor maximum isometric force", 1500.0, 100.0, 10000.0, _GH + " (GLU)"),
-    _p("HE_l_opt", "m", "hip extensor optimal fibre length", 0.11, 0.01, 0.5, _GH + " (GLU)"),
+    _p("HE_l_opt", "m", "hip extensor optimal fibre length", 0.22, 0.01, 0.5, _HIP_LOPT),
     _p("HE_v_max", "l_opt/s", "hip extensor maximum shortening velocity", 12.0, 1.0, 30.0, _GH + " (GLU)"),
     _p("HE_l_slack", "m", "hip extensor tendon slack length", 0.13, 0.01, 0.5, _GH + " (GLU)"),
     _k("HE_k", 1500.0 / (0.04 * 0.13), "hip extensor tendon stiffness", _GH + " eps_ref = 0.04"),
     _p("HF_f_max", "N", "hip flexor maximum isometric force", 2000.0, 100.0, 10000.0, _GH + " (HFL)"),
-    _p("HF_l_opt", "m", "hip flexor optimal fibre length", 0.11, 0.01, 0.5, _GH + " (HFL)"),
+    _p("HF_l_opt", "m", "hip flexor optimal fibre length", 0.22, 0.01, 0.5, _HIP_LOPT),
     _p("HF_v_max", "l_opt/s", "hip flexor maximum shortening velocity", 12.0, 1.0, 30.0, _GH + " (HFL)"),
     _p("HF_l_slack", "m", "hip flexor tendon slack length", 0.10, 0.01, 0.5, _GH + " (HFL)"),
     _k("HF_k", 2000.0 / (0.04 * 0.10), "hip flexor tendon stiffness", _GH + " eps_ref = 0.04"),
@@ -127,33 +130,35 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("r_HF_hip", "m", "hip flexor moment arm", 0.10, 0.01, 0.2, _GH),
     _p("ref_APF", "rad", "ankle angle at which the soleus MTU length is l_opt + l_slack", 10 * DEG, -1.0, 1.0,
        _GH + ": 80 deg internal angle"),
-    _p("ref_HE", "rad", "hip angle at which the HE MTU length is l_opt + l_slack", 0.15, -1.0, 1.5,
-       "assumed: fibre near l_opt in mid stance (G&H's 30 deg goes with their length factor rho = 0.5, "
-       "which we drop to keep F dl = -tau dtheta)"),
+    _p("ref_HE", "rad", "hip angle at which the HE MTU length is l_opt + l_slack", 30 * DEG, -1.0, 1.5,
+       _GH + ": 150 deg internal angle (with l_opt / rho, see HE_l_opt)"),
     _p("ref_HF", "rad", "hip angle at which the HF MTU length is l_opt + l_slack", 0.0, -1.0, 1.5,
        _GH + ": 180 deg"),
     # --- control: soleus (APF) feedback in stance (ankle state 2) --------------------------
     _p("APF_G_F", "-", "APF force feedback gain (on F/F_max)", 1.2, 0.0, 5.0, _GH + " G_SOL; " + _EH, True),
-    _p("APF_G_V", "-", "APF velocity feedback gain (on lengthening v/v_max)", 0.5, 0.0, 5.0, "assumed; " + _EH, True),
+    _p("APF_G_V", "-", "APF velocity feedback gain (on shortening v/v_max)", 0.5, 0.0, 5.0, "assumed; " + _EH, True),
     _p("APF_G_L", "-", "APF length feedback gain (on l/l_opt)", 0.5, 0.0, 5.0, "assumed; " + _EH, True),
     _p("APF_F_thr", "F_max", "APF force threshold", 0.0, 0.0, 5.0, "assumed; " + _EH, True),
     _p("APF_l_thr", "l_opt", "APF length threshold", 1.0, 0.0, 2.0, "assumed; " + _EH, True),
     # --- control: hip, stance (HAT balance) -------------------------------------------------
     _p("hat_Kp", "1/rad", "stance HAT pitch P gain (stimulation per rad)", 1.91, 0.0, 5.0, _GH + " k_p; " + _EH, True),
     _p("hat_Kd", "s/rad", "stance HAT pitch D gain", 0.2, 0.0, 5.0, _GH + " k_d; " + _EH, True),
-    _p("hat_ref", "rad", "HAT pitch reference (forward lean +)", 0.105, -0.5, 0.8, _GH + " theta_ref", True),
+    _p("hat_ref", "rad", "HAT pitch reference (forward lean +)", 0.105, -0.1, 0.4,
+       _GH + " theta_ref; bounds: 6 deg back to 23 deg forward lean covers human walking trunk pitch", True),
     _p("hip_S0", "-", "hip muscle base stimulation", 0.05, 0.0, 0.5, _GH + " S0"),
     # --- control: hip, swing (thigh PD, two references switched at max knee extension) -----
     _p("thigh_Kp", "1/rad", "swing thigh angle P gain", 2.0, 0.0, 5.0, "assumed; " + _EH, True),
     _p("thigh_Kd", "s/rad", "swing thigh angle D gain", 0.3, 0.0, 5.0, "assumed; " + _EH, True),
     _p("thigh_ref1", "rad", "thigh angle reference before max knee extension (forward +)", 0.45, -1.0, 1.5,
        "assumed: Winter 1991 peak thigh flexion", True),
-    _p("thigh_ref2", "rad", "thigh angle reference after max knee extension", 0.35, -1.0, 1.5, "assumed", True),
+    _p("thigh_retract", "rad", "swing retraction after max knee extension: reference thigh_ref1 - this", 0.1,
+       0.0, 1.0, "assumed; the paper's second reference angle, written as a difference so it is the smaller", True),
     # --- control: ankle in swing (low-gain PD torque) ------------------------------------
     _p("ankle_Kp", "N m/rad", "swing ankle PD stiffness", 5.0, 0.0, 50.0,
        "assumed; gain bound 0-50 N m/rad (the paper's 0-5 is for dimensionless gains)", True),
     _p("ankle_Kd", "N m s/rad", "swing ankle PD damping", 0.5, 0.0, 10.0, "assumed"),
-    _p("ankle_ref", "rad", "swing ankle reference angle (dorsiflexion +)", 0.0, -1.0, 1.0, "assumed", True),
+    _p("ankle_ref", "rad", "swing ankle reference angle (dorsiflexion +)", 0.0, -0.6, 0.3,
+       "assumed; bounds inside the ankle's soft limits (-40 to +20 deg)", True),
     # --- knee state machine --------------------------------------------------------------
     _p("knee_ref", "rad", "knee angle at which knee state 3 -> 4 in swing extension", 0.6, 0.0, 1.5,
        "assumed; optimised in the paper", True),
@@ -181,6 +186,8 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        0.0, 0.2, "assumed"),
     _p("knee_refractory", "s", "time in a knee state before its velocity events can fire", 0.05, 0.0, 0.5,
        "assumed"),
+    _p("swing_min", "s", "swing time before a touchdown counts as heel strike (earlier ones are scuffs)", 0.2,
+       0.0, 0.4, "assumed: about half of a human swing (0.4-0.45 s at 1.25 m/s, Winter 1991)"),
 )
 
 
@@ -195,31 +202,6 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
 #: (Section II-E).  The literature value each replaces is kept in the source string.  Values are
 #: kept to full precision: the outcome of a fall-prone walker is sensitive to the last digits.
 TUNED: dict[str, float] = {
-    "AD_k": 500000.0,  # was 100000.0
-    "AKP_k": 191169.58401775607,  # was 94100.0
-    "KE_k": 43507.60160930932,  # was 59800.0
-    "KF_k": 25141.52360900844,  # was 13700.0
-    "KHP_k": 9622.281000507657,  # was 22900.0
-    "KHA_k": 17827.584960159722,  # was 12700.0
-    "lig_k": 431.696,  # was 280.0
-    "lig_angle": -0.0883705014036148,  # was 0.0
-    "APF_G_V": 2.5713951393163246,  # was 0.5
-    "APF_G_L": 4.713989223602168,  # was 0.5
-    "APF_F_thr": 0.0,  # was 0.0
-    "APF_l_thr": 1.914464734039607,  # was 1.0
-    "thigh_Kp": 3.1439462456199525,  # was 2.0
-    "thigh_Kd": 0.0832766093903134,  # was 0.3
-    "thigh_ref1": 0.13585706250839685,  # was 0.45
-    "thigh_ref2": 0.586351590021159,  # was 0.35
-    "ankle_Kp": 13.094676868574796,  # was 5.0
-    "ankle_ref": 0.7182255722102566,  # was 0.0
-    "knee_ref": 0.6930669270387328,  # was 0.6
-    "ref_HE": 0.12246082109427553,  # was 0.15
-    "ref_HF": -0.029123060522713295,  # was 0.0
-    "ankle_Kd": 0.5672702737894371,  # was 0.5
-    "hat_Kp": 3.807585288853704,  # was 1.91
-    "hat_Kd": 1.236343988045661,  # was 0.2
-    "hat_ref": -0.2825941913512776,  # was 0.105
 }
 _TUNED_NOTE = "tuned so the nominal walker stays upright (see studies/upright_search.py)"
 

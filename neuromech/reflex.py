@@ -14,9 +14,15 @@ def apf_feedback(force_d, v_ce_d, l_ce_d, P):
     ``force_d`` (N), ``v_ce_d`` (m/s, + lengthening), ``l_ce_d`` (m), all delayed.  Each term
     is on only while its argument is positive (unit step).  Returns (force, velocity, length)
     contributions to the stimulation.
+
+    The velocity term acts on the *shortening* velocity ``-v_ce / (v_max l_opt)``: Endo & Herr
+    (Section III-D) report that the velocity signal stays small through stance and rises at
+    terminal stance, "contributing somewhat to ankle powered plantar flexion" -- when the
+    soleus shortens.  (Fed by lengthening velocity, the term saturated at the lengthening of
+    a pre-stimulated fibre and gave 20-ms bursts of full stimulation.)
     """
     f = P["APF_G_F"] * ca.fmax(0.0, force_d / P["APF_f_max"] - P["APF_F_thr"])
-    v = P["APF_G_V"] * ca.fmax(0.0, v_ce_d / (P["APF_v_max"] * P["APF_l_opt"]))
+    v = P["APF_G_V"] * ca.fmax(0.0, -v_ce_d / (P["APF_v_max"] * P["APF_l_opt"]))
     l = P["APF_G_L"] * ca.fmax(0.0, l_ce_d / P["APF_l_opt"] - P["APF_l_thr"])
     return f, v, l
 
@@ -25,10 +31,14 @@ def clip_stim(s, P):
     return ca.fmin(1.0, ca.fmax(P["prestim"], s))
 
 
-def hat_balance(pitch_d, pitch_rate_d, P):
+def hat_balance(pitch_d, pitch_rate_d, P, load=1.0):
     """Stance PD on HAT pitch (forward lean +): returns (S_HE, S_HF).  A forward lean or
-    forward pitch rate stimulates the extensor, the opposite the flexor."""
-    u = P["hat_Kp"] * (pitch_d - P["hat_ref"]) + P["hat_Kd"] * pitch_rate_d
+    forward pitch rate stimulates the extensor, the opposite the flexor.
+
+    ``load``: the leg's share of body weight (0..1).  As in Geyer & Herr 2010, the PD part is
+    scaled by it, so in double support the trailing leg, unloading before toe off, no longer
+    drives its hip extensor fully while the leading leg takes over the trunk."""
+    u = load * (P["hat_Kp"] * (pitch_d - P["hat_ref"]) + P["hat_Kd"] * pitch_rate_d)
     return P["hip_S0"] + ca.fmax(0.0, u), P["hip_S0"] + ca.fmax(0.0, -u)
 
 

@@ -109,16 +109,22 @@ def initial_state(p: np.ndarray, cfg: SimConfig, speed: float = 1.3, stride_time
     # both points a little into the ground (about the static penetration under body weight)
     cpos, _ = contacts(q, qd)
     q[1] = -cpos[1] - 0.5 / (2.0 * P["contact_ky_bw"])  # static penetration, two points: 1/(2 k_bw)
+    # forward speed ``speed`` with the trailing ball at rest: its velocity is speed + s c, where
+    # c is what the joint (and pitch) rates contribute, so scale those rates by s = -speed / c
+    # (Winter's rates at a stride time matching this speed on this body)
+    qd[0] = 0.0
+    _, cvel = contacts(q, qd)
+    if cvel[6] < -1e-6:
+        qd[2:] *= -speed / cvel[6]
     qd[0] = speed
-    cpos, cvel = contacts(q, qd)
-    qd[0] -= cvel[6]  # the trailing ball does not slide
     cpos, cvel = contacts(q, qd)
     x[L["q"]], x[L["qd"]] = q, qd
     # ankle, knee, hip state, swing-flexed flag, time in the knee state (s)
     fsm_init = {"r": (3.0, 4.0, 2.0, 1.0, 1.0), "l": (2.0, 2.0, 1.0, 0.0, 1.0)}
     for li, leg in enumerate(LEGS):
         x[L[f"fsm_{leg}"]] = fsm_init[leg]
-        x[L[f"loaded_{leg}"]] = (1.0, 0.0) if leg == "l" else (0.0, 1.0)  # loaded flag, unloaded time
+        # loaded flag, unloaded time, swing time (the right foot is in late swing)
+        x[L[f"loaded_{leg}"]] = (1.0, 0.0, 0.0) if leg == "l" else (0.0, 1.0, 1.0)
         x[L[f"anchor_{leg}"]] = cpos[4 * li: 4 * li + 4: 2]
         ang = q[LEG_Q[leg]]
         lce, act = [], []

@@ -99,7 +99,8 @@ def state_layout(cfg: SimConfig) -> Layout:
         L.add(f"sliding_{leg}", 2, "-", [f"sliding_{pt}_{leg}" for pt in POINTS])
         L.add(f"fsm_{leg}", 5, ["-", "-", "-", "-", "s"], [f"fsm_ankle_{leg}", f"fsm_knee_{leg}", f"fsm_hip_{leg}",
                                                        f"knee_swing_flexed_{leg}", f"knee_state_time_{leg}"])
-        L.add(f"loaded_{leg}", 2, ["-", "s"], [f"foot_loaded_{leg}", f"foot_unloaded_time_{leg}"])
+        L.add(f"loaded_{leg}", 3, ["-", "s", "s"], [f"foot_loaded_{leg}", f"foot_unloaded_time_{leg}",
+                                                    f"foot_swing_time_{leg}"])
         for sig, unit in (("apf_F", "N"), ("apf_v", "m/s"), ("apf_l", "m")):
             L.add(f"buf_{sig}_{leg}", cfg.n_ankle, unit)
         L.add(f"buf_thigh_{leg}", cfg.n_hip, "rad")
@@ -197,7 +198,8 @@ class _Terms:
             cf = {}
             for k, u in enumerate(mtu.CLUTCH):
                 length = mtu.length_change(u, ang, P)
-                f = clutch.clutch_force(S[f"cmode_{leg}"][k], S[f"clock_{leg}"][k], length, P[f"{u.name}_k"])
+                f = clutch.clutch_force(S[f"cmode_{leg}"][k], S[f"clock_{leg}"][k], length, P[f"{u.name}_k"],
+                                        P[f"{u.name}_f_max"])
                 cf[u.name] = dict(force=f, length=length, rate=mtu.length_rate(u, rate, P))
                 t_leg = [a + b for a, b in zip(t_leg, mtu.joint_torques(u, f, P))]
             self.clutch_f[leg] = cf
@@ -226,8 +228,11 @@ class _Terms:
             s_apf = reflex.clip_stim(ca.if_else(on, P["prestim"] + fF + fV + fL, P["prestim"]), P)
             thigh = hip - pitch
             thigh_rate = rate[0] - pitch_rate
-            he_st, hf_st = reflex.hat_balance(pitch_d, pitch_rate_d, P)
-            ref = ca.if_else(fsm.in_state(knee_s, 1), P["thigh_ref2"], P["thigh_ref1"])
+            leg_load = ca.fmin(1.0, (self.fy[(leg, "heel")] + self.fy[(leg, "ball")]) / weight)
+            he_st, hf_st = reflex.hat_balance(pitch_d, pitch_rate_d, P, leg_load)
+            # swing: protraction to thigh_ref1, then (knee state 1 in swing: after maximum knee
+            # extension, or landed but not yet flat) retraction to thigh_ref1 - thigh_retract
+            ref = ca.if_else(fsm.in_state(knee_s, 1), P["thigh_ref1"] - P["thigh_retract"], P["thigh_ref1"])
             he_sw, hf_sw = reflex.thigh_swing(delay.delayed(S[f"buf_thigh_{leg}"], thigh),
                                               delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P)
             stance = fsm.in_state(hip_s, 1)
@@ -238,10 +243,13 @@ class _Terms:
             # contact events (loads at step n)
             heel_l = self.fy[(leg, "heel")] > thr
             ball_l = self.fy[(leg, "ball")] > thr
-            hs, to, loaded1, off1 = fsm.foot_contact(S[f"loaded_{leg}"][0], S[f"loaded_{leg}"][1],
-                                                     ca.logic_or(heel_l, ball_l), cfg.dt, P["event_debounce"])
-            self.events[leg] = dict(loaded_next=loaded1, unloaded_time_next=off1, heel_strike=hs, toe_off=to,
-                                    foot_flat=ca.logic_and(heel_l, ball_l))
+            hs, to, loaded1, off1, swing1 = fsm.foot_contact(
+                S[f"loaded_{leg}"][0], S[f"loaded_{leg}"][1], S[f"loaded_{leg}"][2], ca.logic_or(heel_l, ball_l),
+                cfg.dt, P["event_debounce"], P["swing_min"])
+            # foot flat: the ball loaded while the foot is in contact (a landing on the ball is
+            # foot flat at once)
+            self.events[leg] = dict(loaded_next=loaded1, unloaded_time_next=off1, swing_time_next=swing1,
+                                    heel_strike=hs, toe_off=to, foot_flat=ca.logic_and(ball_l, loaded1 > 0.5))
             self.tau_parts[leg] = t_leg
         self.tau = ca.vertcat(*tau)
         # linearly implicit in contact and limit forces: (M + dt D) qdd = F, i.e. one Newton
@@ -331,12 +339,12 @@ def step_function(cfg: SimConfig) -> ca.Function:
         knee1, flexed1 = fsm.knee_next(st[1], st[3], ev["heel_strike"], ev["toe_off"],
                                        ca.logic_and(ready, ca.logic_and(qd[ki] > 0, qd1[ki] <= 0)),
                                        ca.logic_and(ready, ca.logic_and(qd[ki] < 0, qd1[ki] >= 0)),
-                                       q1[ki] <= P["knee_ref"])
+                                       q1[ki] <= P["knee_ref"], ev["loaded_next"])
         hip1 = fsm.hip_next(st[2], ev["foot_flat"], ev["toe_off"])
         knee_time1 = ca.if_else(fsm.entered(st[1], knee1, 1) + fsm.entered(st[1], knee1, 2)
                                 + fsm.entered(st[1], knee1, 3) + fsm.entered(st[1], knee1, 4) > 0, 0.0, st[4] + dt)
         new[f"fsm_{leg}"] = ca.vertcat(ankle1, knee1, hip1, flexed1, knee_time1)
-        new[f"loaded_{leg}"] = ca.vertcat(ev["loaded_next"], ev["unloaded_time_next"])
+        new[f"loaded_{leg}"] = ca.vertcat(ev["loaded_next"], ev["unloaded_time_next"], ev["swing_time_next"])
         engage = {"AD": (fsm.entered(st[0], ankle1, 1), fsm.in_state(ankle1, 1)),
                   "KE": (fsm.entered(st[1], knee1, 1), fsm.in_state(knee1, 1)),
                   "AKP": (fsm.entered(st[1], knee1, 2), fsm.in_state(knee1, 2)),
@@ -347,7 +355,8 @@ def step_function(cfg: SimConfig) -> ca.Function:
         for k, u in enumerate(mtu.CLUTCH):
             e, active = engage[u.name]
             m1, l1 = clutch.clutch_update(S[f"cmode_{leg}"][k], S[f"clock_{leg}"][k],
-                                          mtu.length_change(u, ang1, P), e, active)
+                                          mtu.length_change(u, ang1, P), e, active, P[f"{u.name}_k"],
+                                          P[f"{u.name}_f_max"])
             modes.append(m1)
             locks.append(l1)
         new[f"cmode_{leg}"], new[f"clock_{leg}"] = ca.vertcat(*modes), ca.vertcat(*locks)

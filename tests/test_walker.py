@@ -104,11 +104,14 @@ def test_clutch_engaged_but_never_stretched_is_released_with_its_state():
 
 def _run_fsm(events):
     a, k, h, flexed = 3.0, 4.0, 2.0, 0.0
+    contact = 0.0
     seq = []
     for ev in events:
         e = {"hs": 0, "ff": 0, "to": 0, "mf": 0, "me": 0, "below": 0, **ev}
+        contact = 1.0 if e["hs"] else (0.0 if e["to"] else contact)
         a = float(fsm.ankle_next(a, e["hs"], e["ff"], e["to"]))
-        k, flexed = (float(v) for v in fsm.knee_next(k, flexed, e["hs"], e["to"], e["mf"], e["me"], e["below"]))
+        k, flexed = (float(v) for v in fsm.knee_next(k, flexed, e["hs"], e["to"], e["mf"], e["me"], e["below"],
+                                                     contact))
         h = float(fsm.hip_next(h, e["ff"], e["to"]))
         seq.append((a, k, h))
     return seq
@@ -117,6 +120,79 @@ def _run_fsm(events):
 def test_state_machines_follow_the_gait_cycle_of_fig2():
     seq = _run_fsm([{"hs": 1}, {"ff": 1}, {"mf": 1}, {"to": 1}, {"mf": 1}, {"below": 1}, {"me": 1}, {"hs": 1}])
     assert seq == [(1, 1, 2), (2, 1, 1), (2, 2, 1), (3, 3, 2), (3, 3, 2), (3, 4, 2), (3, 1, 2), (1, 1, 2)]
+
+
+def test_knee_stance_flexion_event_needs_foot_contact():
+    # knee back in state 1 after maximum swing extension, foot still in the air: a knee that
+    # flexes and extends again (a "maximum flexion") must not engage AKP (state 2)
+    seq = _run_fsm([{"hs": 1}, {"ff": 1}, {"mf": 1}, {"to": 1}, {"mf": 1}, {"below": 1}, {"me": 1}, {"mf": 1}])
+    assert seq[-1] == (3, 1, 2)
+    seq = _run_fsm([{"hs": 1}, {"mf": 1}])
+    assert seq[-1][1] == 2
+
+
+def test_early_swing_touchdown_is_a_scuff_not_a_heel_strike():
+    dt, debounce, swing_min = 5e-4, 0.02, 0.2
+    loaded, off, swing = 1.0, 0.0, 0.0
+    # stance, toe off, a 10 ms scuff 0.1 s into swing, the landing 0.45 s into swing
+    raw = [1] * 100 + [0] * 200 + [1] * 20 + [0] * 680 + [1] * 50
+    hs_steps, to_steps = [], []
+    for k, r in enumerate(raw):
+        hs, to, loaded, off, swing = (float(v) for v in fsm.foot_contact(loaded, off, swing, r > 0, dt, debounce,
+                                                                        swing_min))
+        if hs:
+            hs_steps.append(k)
+        if to:
+            to_steps.append(k)
+    assert to_steps == [100 + round(debounce / dt) - 1]
+    assert hs_steps == [1000]
+
+
+def test_touchdown_still_loaded_when_the_minimum_swing_ends_is_a_heel_strike():
+    dt = 5e-4
+    loaded, off, swing = 0.0, 1.0, 0.0
+    hs_steps = []
+    for k in range(600):
+        hs, _, loaded, off, swing = (float(v) for v in fsm.foot_contact(loaded, off, swing, k >= 300, dt, 0.02, 0.2))
+        if hs:
+            hs_steps.append(k)
+    assert hs_steps == [400]
+
+
+def test_clutch_force_is_capped_at_f_max_and_releases_without_a_jump():
+    k, f_max = 1e5, 800.0
+    m, lk = clutch.clutch_update(clutch.FREE, 0.0, 0.0, 1.0, 1.0, k, f_max)
+    # stretched 2 cm: k x 2 cm = 2000 N > f_max; the fibre yields, the spring holds f_max
+    m, lk = clutch.clutch_update(float(m), float(lk), 0.02, 0.0, 1.0, k, f_max)
+    assert float(clutch.clutch_force(m, lk, 0.02, k, f_max)) == pytest.approx(f_max)
+    assert float(lk) == pytest.approx(0.02 - f_max / k)
+    # shortening by f_max / k unloads it completely and releases it
+    f = float(clutch.clutch_force(m, lk, 0.02 - f_max / k, k, f_max))
+    assert f == pytest.approx(0.0, abs=1e-9)
+    m2, _ = clutch.clutch_update(float(m), float(lk), 0.02 - f_max / k - 1e-6, 0.0, 1.0, k, f_max)
+    assert float(m2) == clutch.FREE
+    # engaged, stretched less than the load threshold, state over: released at <= 0.5 % f_max
+    m, lk = clutch.clutch_update(clutch.FREE, 0.0, 0.0, 1.0, 1.0, k, f_max)
+    m, lk = clutch.clutch_update(float(m), float(lk), 3e-5, 0.0, 1.0, k, f_max)
+    assert float(m) == clutch.ENGAGED
+    assert float(clutch.clutch_force(m, lk, 3e-5, k, f_max)) <= clutch.LOAD_EPS_FMAX * f_max
+    m, lk = clutch.clutch_update(float(m), float(lk), 5e-5, 0.0, 1.0, k, f_max)
+    assert float(m) == clutch.LOADED
+
+
+def test_initial_state_starts_at_the_requested_speed_with_the_trailing_ball_at_rest():
+    from eom.body import load_body
+    from eom.params import N_BODY_PARAMS
+
+    p = nominal_params()
+    L = state_layout(CFG)
+    body = load_body()
+    for v in (1.0, 1.3, 1.6):
+        x = initial_state(p, CFG, speed=v)
+        q, qd = x[L["q"]], x[L["qd"]]
+        assert qd[0] == pytest.approx(v)
+        _, cvel = body["contact_points"](q, qd, p[:N_BODY_PARAMS])
+        assert float(np.array(cvel).ravel()[6]) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_knee_waits_for_maximum_swing_flexion_before_state_4():
@@ -164,11 +240,11 @@ def test_metabolic_accumulator_matches_the_integral_of_recorded_power(walker):
 
 def test_foot_contact_ignores_bounces_shorter_than_the_debounce_time():
     dt, debounce = 5e-4, 0.02
-    loaded, off = 0.0, 1.0
+    loaded, off, swing = 0.0, 1.0, 1.0
     raw = [0] * 10 + [1] * 100 + [0] * 20 + [1] * 100 + [0] * 60 + [1] * 10  # a 10 ms bounce, then a swing
     hs_steps, to_steps = [], []
     for k, r in enumerate(raw):
-        hs, to, loaded, off = (float(v) for v in fsm.foot_contact(loaded, off, r > 0, dt, debounce))
+        hs, to, loaded, off, swing = (float(v) for v in fsm.foot_contact(loaded, off, swing, r > 0, dt, debounce))
         if hs:
             hs_steps.append(k)
         if to:

@@ -1,0 +1,177 @@
+"""Find a parameter set that walks: CMA-ES over the 28 optimisation parameters.
+
+The search that chose the shipped nominal values (``neuromech/params.py`` ``TUNED``).  It
+scores a parameter set by the *worse* of several bodies (default: the 80 kg nominal body and
+participant 1), each simulated for ``--duration`` s, optionally also at a smaller time step
+(``--robust-dt``) and from a slower and a faster start (``--robust-speeds``), so that what it
+finds is a gait and not an accident of one step size, one body or one initial condition.
+
+Cost of one simulation (lower is better; a fall always costs more than a completed walk):
+
+* fell after t s, average speed v:  ``3 + 2 (1 - t/T) + band(v)``
+* walked T s at speed v (over its second half), net COT c:  ``min(2.9, 5 band(v) + 0.1 c)``
+
+with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  Parameters are searched in
+[0, 1] per bound, log-scaled where the upper bound is 10x the lower or more.  A checkpoint
+(CMA state, best set) is written every generation; ``--resume`` continues from it.
+
+    python -m studies.walk_search --out runs/walk --evals 20000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import pickle
+import time
+from pathlib import Path
+
+import numpy as np
+
+from neuromech.params import ALL_PARAMS, OPTIMISED, PARAM_NAMES, nominal_params, with_values
+
+SPECS = [s for s in ALL_PARAMS if s.name in OPTIMISED]
+LOG = np.array([s.lower > 0 and s.upper / s.lower >= 10 for s in SPECS])
+LO = np.array([s.lower for s in SPECS], float)
+HI = np.array([s.upper for s in SPECS], float)
+BAND = (1.2, 1.35)
+
+
+def to_unit(values: np.ndarray) -> np.ndarray:
+    v = np.asarray(values, float)
+    return np.where(LOG, np.log(np.clip(v, LO, HI) / LO) / np.log(HI / LO), (v - LO) / (HI - LO))
+
+
+def from_unit(u: np.ndarray) -> np.ndarray:
+    u = np.clip(np.asarray(u, float), 0.0, 1.0)
+    return np.where(LOG, LO * np.exp(u * np.log(HI / LO)), LO + u * (HI - LO))
+
+
+def band(v: float) -> float:
+    return max(0.0, BAND[0] - v) + max(0.0, v - BAND[1])
+
+
+_BODIES: dict = {}
+
+
+def _body(name: str) -> np.ndarray | None:
+    if name not in _BODIES:
+        if name == "nominal":
+            _BODIES[name] = None
+        else:
+            from eom.participant import body_params, load_participant, participant_file
+
+            src = participant_file(int(name[1:])) if name.startswith("p") and name[1:].isdigit() else name
+            _BODIES[name] = body_params(load_participant(src))
+    return _BODIES[name]
+
+
+def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: float = 1.3) -> dict:
+    """Simulate one body; returns time, distance, speed, COT and the cost above."""
+    from neuromech.simulate import initial_state, simulate
+    from neuromech.walker import SimConfig
+
+    p = with_values(nominal_params(_body(body)), values)
+    cfg = SimConfig(dt=dt, substeps=max(1, round(5e-3 / dt)))
+    try:
+        x0 = initial_state(p, cfg, speed=speed)
+        res = simulate(p, duration, cfg, x0=x0)
+    except Exception as e:  # an evaluation never stops the search
+        return {"cost": 10.0, "t": 0.0, "error": str(e)}
+    x = res.x("x")
+    t_end = float(res.t_end)
+    d = float(x[-1] - x[0])
+    fell = bool(res.fell) or not np.isfinite(d)
+    P = dict(zip(PARAM_NAMES, p))
+    mass = P["m_hat"] + 2 * (P["m_thigh"] + P["m_shank"] + P["m_foot"])
+    if fell:
+        v = d / t_end if t_end > 0 and np.isfinite(d) else 0.0
+        cost = 3.0 + 2.0 * (1.0 - t_end / duration) + min(band(v), 1.0)
+        return {"cost": cost, "t": t_end, "d": d, "v": v, "cause": res.cause}
+    half = len(x) // 2
+    v = float((x[-1] - x[half]) / (res.t[-1] - res.t[half]))
+    e = sum(res.x(n) for n in res.x_names if n.startswith("E_met_kr_"))
+    cot = float((e[-1] - e[half]) / (mass * P["g"] * (x[-1] - x[half]))) if x[-1] > x[half] else 10.0
+    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0))
+    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot}
+
+
+def evaluate(args) -> tuple[float, list]:
+    u, bodies, duration, robust_dt, speeds = args
+    values = dict(zip(OPTIMISED, from_unit(u)))
+    runs = []
+    for b in bodies:
+        for s in speeds:
+            runs.append(run_one(values, b, duration, speed=s))
+            if runs[-1]["cost"] >= 3.0:  # a fall: the worse case is known, skip the rest
+                return max(r["cost"] for r in runs), runs
+    if robust_dt:
+        for b in bodies:
+            runs.append(run_one(values, b, duration, dt=robust_dt))
+    return max(r["cost"] for r in runs), runs
+
+
+def main(argv: list[str] | None = None) -> int:
+    import cma
+
+    ap = argparse.ArgumentParser(prog="python -m studies.walk_search", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True, help="run folder (checkpoint, best.json, log)")
+    ap.add_argument("--bodies", default="nominal,p01")
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--evals", type=int, default=20000)
+    ap.add_argument("--sigma", type=float, default=0.15)
+    ap.add_argument("--popsize", type=int, default=16)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--start", default=None, help="JSON {name: value} start (default: nominal)")
+    ap.add_argument("--robust-dt", type=float, default=0.0, help="also require walking at this dt (s)")
+    ap.add_argument("--robust-speeds", default="1.3", help="initial speeds (m/s), comma separated")
+    ap.add_argument("--resume", action="store_true")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    bodies = args.bodies.split(",")
+    speeds = [float(s) for s in args.robust_speeds.split(",")]
+    ckpt = out / "checkpoint.pkl"
+    if args.resume and ckpt.exists():
+        es, best = pickle.loads(ckpt.read_bytes())
+        print(f"resumed at {es.countevals} evaluations, best cost {best['cost']:.4f}", flush=True)
+    else:
+        p0 = nominal_params()
+        if args.start:
+            p0 = with_values(p0, {k: v for k, v in json.loads(Path(args.start).read_text()).items()
+                                  if k in PARAM_NAMES})
+        u0 = to_unit(np.array([p0[PARAM_NAMES.index(n)] for n in OPTIMISED]))
+        es = cma.CMAEvolutionStrategy(u0, args.sigma, {"bounds": [0, 1], "popsize": args.popsize,
+                                                       "seed": args.seed, "verbose": -9})
+        best = {"cost": math.inf}
+    from multiprocessing import get_context
+
+    t0 = time.time()
+    with get_context("spawn").Pool(args.workers) as pool:
+        while es.countevals < args.evals and not es.stop():
+            U = es.ask()
+            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds) for u in U])
+            costs = [c for c, _ in res]
+            es.tell(U, costs)
+            i = int(np.argmin(costs))
+            if costs[i] < best["cost"]:
+                best = {"cost": costs[i], "runs": res[i][1],
+                        "values": dict(zip(OPTIMISED, map(float, from_unit(U[i]))))}
+                (out / "best.json").write_text(json.dumps(best, indent=1))
+            ckpt.write_bytes(pickle.dumps((es, best)))
+            walked = sum(c < 3.0 for c in costs)
+            line = (f"evals {es.countevals:6d} gen best {costs[i]:.3f} overall {best['cost']:.3f} "
+                    f"walkers {walked}/{len(costs)} t {max(r[1][0].get('t', 0) for r in res):5.2f} "
+                    f"run {res[i][1][0]} elapsed {time.time() - t0:.0f}s")
+            print(line, flush=True)
+            with open(out / "log.txt", "a") as f:
+                f.write(line + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
