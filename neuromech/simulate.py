@@ -1,13 +1,21 @@
-"""Run the compiled walker: initial state, chunked simulation with fall detection, records.
+"""Run the compiled walker: initial state, chunked simulation, outcome checks, records.
 
 ``simulate(p, duration)`` runs compiled chunks (:func:`neuromech.walker.load_walker`) and
-checks, between chunks only, whether the walker fell: hip lower than ``FALL_HIP_FRACTION``
-of its standing height, |HAT pitch| beyond ``FALL_PITCH``, a non-finite state or a runaway
-velocity.  A blow-up ends the run as a fall with its time and cause; it never raises.
+checks every recorded sample, each state block and output by name
+(:class:`neuromech.outcome.SampleChecker`), trimmed to the requested duration: a non-finite or
+physically impossible value ends the run as ``blew_up``, a hip lower than
+``FALL_HIP_FRACTION`` of its standing height or |HAT pitch| beyond ``FALL_PITCH`` as
+``fell``; the failing sample is then refined to the integration step where it happens.  An
+initial state that fails :func:`neuromech.outcome.check_initial_state` ends it as
+``infeasible_start``, a wall-clock ``timeout`` as ``timed_out``.  Every run ends with a
+:class:`Status`, a human-readable cause and its time; none raises.
 
 Command line::
 
     python -m neuromech.simulate --participant 1 --params FILE --duration 20 --out DIR
+
+Every bad argument or file gives exit status 2 and one line naming it, before any
+simulation; outputs are written atomically (a folder holds one complete run or nothing new).
 """
 
 from __future__ import annotations
@@ -15,35 +23,63 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import sys
+import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from eom.params import standing_hip_height
 from neuromech import mtu, muscle
+from neuromech.outcome import (
+    FALL_HIP_FRACTION,
+    FALL_PITCH,
+    RUNAWAY_SPEED,
+    STATUSES,
+    SampleChecker,
+    Status,
+    Violation,
+    check_config,
+    check_initial_state,
+    real_number,
+)
 from neuromech.params import PARAM_NAMES, nominal_params, validate
 from neuromech.walker import LEG_Q, LEGS, SimConfig, load_walker, output_layout, state_layout
 
-FALL_HIP_FRACTION = 0.6
-FALL_PITCH = math.radians(60.0)
-RUNAWAY_SPEED = 50.0  # m/s or rad/s
+__all__ = ["FALL_HIP_FRACTION", "FALL_PITCH", "RUNAWAY_SPEED", "STATUSES", "SimResult", "Status", "Violation",
+           "check_initial_state", "initial_state", "load_params", "main", "simulate", "start_state"]
+
+#: simulated duration allowed (s)
+MAX_DURATION = 3600.0
 
 
 @dataclass
 class SimResult:
-    """Recorded samples (``t``, states ``X`` [n x nx], outputs ``Y`` [n x ny]) and outcome."""
+    """Recorded samples (``t``, states ``X`` [n x nx], outputs ``Y`` [n x ny]) and outcome.
+
+    ``status``: one of :class:`Status` (``"completed"``, ``"fell"``, ``"blew_up"``,
+    ``"infeasible_start"``, ``"timed_out"``); ``cause``: how it fell, which state blew up, ...;
+    ``t_end``: the time it happened (the duration for a completed run).  For ``fell`` and
+    ``blew_up`` the last sample is the integration step where it happened (not on the
+    recording grid); an ``infeasible_start`` holds the initial state only.
+    """
 
     t: np.ndarray
     X: np.ndarray
     Y: np.ndarray
-    fell: bool
+    status: str
     cause: str
     t_end: float
     cfg: SimConfig
     p: np.ndarray
     x_names: list[str] = field(default_factory=list)
     y_names: list[str] = field(default_factory=list)
+
+    @property
+    def fell(self) -> bool:
+        """Backward compatible: ``status == "fell"``."""
+        return self.status == Status.FELL
 
     def x(self, name: str) -> np.ndarray:
         return self.X[:, self.x_names.index(name)]
@@ -164,109 +200,302 @@ def _isometric_lce(hp, act: float, l_mtu: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def _fall_check(t: np.ndarray, X: np.ndarray, L, stand_height: float) -> tuple[int, str] | None:
-    """Index of the first sample that counts as a fall, and why; None if none does."""
-    q, qd = X[:, L["q"]], X[:, L["qd"]]
-    finite = np.all(np.isfinite(X), axis=1)
-    checks = (
-        (~finite, "numerical blow-up (non-finite state)"),
-        (np.any(np.abs(qd) > RUNAWAY_SPEED, axis=1) & finite, "runaway velocity"),
-        (q[:, 1] < FALL_HIP_FRACTION * stand_height, "hip too low"),
-        (np.abs(q[:, 2]) > FALL_PITCH, "HAT pitch beyond 60 deg"),
-    )
-    first = None
-    for mask, why in checks:
-        idx = np.flatnonzero(mask)
-        if idx.size and (first is None or idx[0] < first[0]):
-            first = (int(idx[0]), why)
-    return first
+def start_state(p: np.ndarray, cfg: SimConfig) -> tuple[np.ndarray | None, str | None]:
+    """:func:`initial_state` checked by :func:`neuromech.outcome.check_initial_state`:
+    ``(x0, None)``, or ``(x0 or None, cause)`` when no feasible start exists."""
+    try:
+        with np.errstate(all="ignore"):
+            x = initial_state(p, cfg)
+    except (ArithmeticError, ValueError, RuntimeError, IndexError) as e:
+        return None, f"initial state could not be built: {type(e).__name__}: {e}"
+    return x, check_initial_state(x, p, cfg, equilibrium=True)
+
+
+def _check_x0(x0, n: int) -> np.ndarray:
+    try:
+        a = np.asarray(x0)
+    except Exception as e:  # noqa: BLE001 - ragged or odd containers
+        raise ValueError(f"x0 must be an array of {n} real numbers, got {type(x0).__name__}: {e}") from None
+    if a.dtype == bool or a.dtype.kind not in "fiu":
+        raise ValueError(f"x0 must be an array of {n} real numbers, got dtype {a.dtype} ({type(x0).__name__})")
+    if a.shape != (n,):
+        raise ValueError(f"x0 must have shape ({n},), got {a.shape}")
+    return a.astype(float)
 
 
 def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None,
-             x0: np.ndarray | None = None, backend: str = "auto") -> SimResult:
-    """Simulate ``duration`` seconds (or until a fall) with parameters ``p``."""
+             x0: np.ndarray | None = None, backend: str = "auto", timeout: float | None = None) -> SimResult:
+    """Simulate ``duration`` seconds (or until the run falls or blows up) with parameters ``p``.
+
+    ``x0``: initial state (default :func:`initial_state`, checked for isometric muscle
+    equilibrium; a given ``x0`` is checked for finite, physical values only); ``timeout``:
+    wall-clock limit in seconds (checked between chunks; ``None`` = none).  Wrong types or
+    values of the arguments raise ValueError naming the argument; every accepted run returns
+    a :class:`SimResult` with its :class:`Status`.
+    """
     p = validate(p)
-    cfg = cfg or SimConfig()
-    if not (0 < duration <= 3600):
-        raise ValueError(f"duration = {duration} s is outside the allowed range (0, 3600] s")
-    fns = load_walker(cfg, backend)
-    chunk = fns["chunk"]
+    duration = real_number("duration", duration, 0.0, MAX_DURATION, lo_open=True, unit="s")
+    cfg = SimConfig() if cfg is None else cfg
+    check_config(cfg)
+    if not isinstance(backend, str) or backend not in ("auto", "c", "vm"):
+        raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
+    if timeout is not None:
+        timeout = real_number("timeout", timeout, 0.0, math.inf, lo_open=True, unit="s")
     L = state_layout(cfg)
-    x = initial_state(p, cfg) if x0 is None else np.asarray(x0, float)
-    if x.shape != (L.size,):
-        raise ValueError(f"x0 must have shape ({L.size},), got {x.shape}")
-    stand = standing_hip_height(dict(zip(PARAM_NAMES, p)))
-    t_chunk = cfg.record_dt * cfg.n_record
-    n_chunks = int(math.ceil(duration / t_chunk - 1e-9))
-    Xs, Ys = [x[None, :]], []
-    y0 = np.array(fns["outputs"](x, p)).ravel()
-    Ys.append(y0[None, :])
-    fell, cause, t_end = False, "completed", duration
+    if x0 is not None:
+        x0 = _check_x0(x0, L.size)
+    t_start = _time.monotonic()
+    fns = load_walker(cfg, backend)
+    names = dict(x_names=L.element_names, y_names=output_layout().element_names)
+    ny = output_layout().size
+    if x0 is None:
+        x, why = start_state(p, cfg)
+    else:
+        x, why = x0, check_initial_state(x0, p, cfg, equilibrium=False)
+    if x is None:
+        x = np.full(L.size, np.nan)
     with np.errstate(all="ignore"):
-        for _ in range(n_chunks):
-            Xc, Yc = chunk(x, p)
-            Xc, Yc = np.array(Xc).T, np.array(Yc).T
-            tc = Xc[:, L["time"].start]
-            hit = _fall_check(tc, Xc, L, stand)
-            if hit is not None:
-                i, cause = hit
-                Xs.append(Xc[: i + 1])
-                Ys.append(Yc[: i + 1])
-                fell = True
-                t_end = float(Xs[-2][-1, L["time"].start] + (i + 1) * cfg.record_dt)
+        try:
+            y = np.array(fns["outputs"](x, p), float).ravel()
+        except RuntimeError as e:
+            y, why = np.full(ny, np.nan), why or f"outputs of the initial state failed: {e}"
+    checker = SampleChecker(p, cfg)
+    if why is None:
+        v = checker.first(np.zeros(1), x[None], y[None])
+        if v is not None:
+            why = v.cause
+    if why is not None:
+        return SimResult(t=np.zeros(1), X=x[None].copy(), Y=y[None].copy(), status=Status.INFEASIBLE_START,
+                         cause=why, t_end=0.0, cfg=cfg, p=p, **names)
+
+    rec = cfg.record_dt
+    n_total = int(math.floor(duration / rec + 1e-9))  # samples on the grid inside the duration
+    ts, Xs, Ys = [np.zeros(1)], [x[None]], [y[None]]
+    status, cause, done = Status.COMPLETED, "completed", 0
+    t_prev = 0.0
+    with np.errstate(all="ignore"):
+        while done < n_total:
+            Xc, Yc = fns["chunk"](x, p)
+            m = min(cfg.n_record, n_total - done)
+            Xc, Yc = np.array(Xc).T[:m], np.array(Yc).T[:m]
+            tc = (done + 1 + np.arange(m)) * rec
+            v = checker.first(tc, Xc, Yc, t_prev=t_prev, x_prev=x)
+            if v is not None:
+                i = v.index
+                x_before, t_before = (Xc[i - 1], tc[i - 1]) if i > 0 else (x, t_prev)
+                ts.append(tc[:i])
+                Xs.append(Xc[:i])
+                Ys.append(Yc[:i])
+                ref = _refine(fns, p, checker, x_before, t_before, cfg.substeps, cfg.dt)
+                tv, xv, yv, v = ref if ref is not None else (tc[i], Xc[i], Yc[i], v)
+                ts.append(np.array([tv]))
+                Xs.append(xv[None])
+                Ys.append(yv[None])
+                status, cause = v.status, v.cause
                 break
+            ts.append(tc)
             Xs.append(Xc)
             Ys.append(Yc)
-            x = Xc[-1]
-    X, Y = np.vstack(Xs), np.vstack(Ys)
-    t = np.arange(X.shape[0]) * cfg.record_dt
-    keep = t <= duration + 1e-9
-    return SimResult(t=t[keep], X=X[keep], Y=Y[keep], fell=fell, cause=cause, t_end=min(t_end, duration),
-                     cfg=cfg, p=p, x_names=state_layout(cfg).element_names, y_names=output_layout().element_names)
+            x, t_prev, done = Xc[-1], tc[-1], done + m
+            if timeout is not None and done < n_total and _time.monotonic() - t_start > timeout:
+                status, cause = Status.TIMED_OUT, (f"wall-clock limit of {timeout:g} s reached after "
+                                                   f"{t_prev:.3f} s of simulated time")
+                break
+        else:
+            # steps between the last sample on the grid and the duration
+            k = int(math.floor((duration - t_prev) / cfg.dt + 1e-6))
+            if k > 0:
+                ref = _refine(fns, p, checker, x, t_prev, k, cfg.dt, keep_last=True)
+                tv, xv, yv, v = ref
+                ts.append(np.array([tv]))
+                Xs.append(xv[None])
+                Ys.append(yv[None])
+                if v is not None:
+                    status, cause = v.status, v.cause
+    t, X, Y = np.concatenate(ts), np.vstack(Xs), np.vstack(Ys)
+    t_end = float(t[-1])
+    if status == Status.COMPLETED and abs(t_end - duration) <= 1e-9 * max(1.0, duration):
+        t_end = duration
+    return SimResult(t=t, X=X, Y=Y, status=status, cause=cause, t_end=t_end, cfg=cfg, p=p, **names)
+
+
+def _refine(fns, p, checker: SampleChecker, x, t0: float, n_steps: int, dt: float, keep_last: bool = False):
+    """Step from state ``x`` at ``t0`` one integration step at a time (at most ``n_steps``),
+    checking each: ``(t, x, y, Violation)`` of the first failing step; with ``keep_last``
+    the last step's ``(t, x, y, None)`` if none fails; else None."""
+    step, outputs = fns["step"], fns["outputs"]
+    t_prev, x_prev = t0, x
+    for k in range(1, n_steps + 1):
+        xn = np.array(step(x_prev, p), float).ravel()
+        yn = np.array(outputs(xn, p), float).ravel()
+        tk = t0 + k * dt
+        v = checker.first(np.array([tk]), xn[None], yn[None], t_prev=t_prev, x_prev=x_prev)
+        if v is not None:
+            return tk, xn, yn, v
+        t_prev, x_prev = tk, xn
+        if k == n_steps and keep_last:
+            return tk, xn, yn, None
+    return None
+
+
+def _reject_duplicates(pairs):
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise ValueError(f"parameter {k!r} is given twice")
+        out[k] = v
+    return out
 
 
 def load_params(path: str | Path | None, body: np.ndarray | None = None) -> np.ndarray:
     """Parameters: nominal (with ``body`` segments), overridden by a JSON file
-    ``{"name": value, ...}``; unknown names and out-of-bounds values raise ValueError."""
+    ``{"name": value, ...}``; a missing file, a folder, invalid JSON, unknown or repeated
+    names, values that are not numbers and out-of-bounds values raise ValueError naming them."""
     from neuromech.params import with_values
 
     p = nominal_params(body)
     if path is not None:
-        values = json.loads(Path(path).read_text())
+        path = Path(path)
+        if not path.exists():
+            raise ValueError(f"{path}: no such file")
+        if not path.is_file():
+            raise ValueError(f"{path}: is not a file (a JSON object of parameter names to values is expected)")
+        try:
+            values = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_reject_duplicates,
+                                parse_constant=_no_constant)
+        except UnicodeDecodeError as e:
+            raise ValueError(f"{path}: not UTF-8 text ({e.reason})") from None
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
+        except OSError as e:
+            raise ValueError(f"{path}: cannot read: {e.strerror}") from None
         if not isinstance(values, dict):
-            raise ValueError(f"{path}: expected a JSON object of parameter names to values")
-        p = with_values(p, values)
+            raise ValueError(f"{path}: expected a JSON object of parameter names to values, "
+                             f"got {type(values).__name__}")
+        try:
+            p = with_values(p, values)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
     return validate(p)
 
 
-def main(argv: list[str] | None = None) -> None:
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number (JSON allows finite numbers only)")
+
+
+class UsageError(Exception):
+    """A bad command-line argument or input file (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage block
+        raise UsageError(message)
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="python -m neuromech.simulate", description=__doc__,
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--participant", default="1",
+                    help="shipped participant number or name (1, WBDS01) or a TOML file (*.toml)")
+    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
+    ap.add_argument("--duration", default="20", help=f"simulated time, s, in (0, {MAX_DURATION:g}]")
+    ap.add_argument("--out", required=True, help="output folder (replaced atomically by the new run)")
+    ap.add_argument("--plot", action="store_true", help="also write run.png (angles, GRF, pitch)")
+    ap.add_argument("--dt", default=str(SimConfig.dt),
+                    help="integrator step, s, in [1e-05, 0.005]; the 20 ms and 5 ms delays must be multiples")
+    ap.add_argument("--record-every", default=str(SimConfig.substeps), help="steps per recorded sample, 1-1000")
+    return ap
+
+
+def _cli_number(flag: str, text: str, lo: float, hi: float, lo_open: bool, unit: str) -> float:
+    allowed = f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}] {unit}".rstrip()
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{flag}: expected {allowed}, got {text!r}") from None
+    if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
+        raise UsageError(f"{flag}: expected {allowed}, got {text!r}")
+    return v
+
+
+def _check_out(text: str) -> Path:
+    """The output folder: may exist (as a folder) or be creatable."""
+    if not text.strip():
+        raise UsageError("--out: expected a folder path, got ''")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {text!r} exists and is not a folder")
+    a = out.absolute().parent
+    while not a.exists():
+        a = a.parent
+    if not a.is_dir():
+        raise UsageError(f"--out: cannot create {text!r}: {str(a)!r} is not a folder")
+    if not os.access(a, os.W_OK | os.X_OK) or (out.is_dir() and not os.access(out, os.W_OK | os.X_OK)):
+        raise UsageError(f"--out: cannot write {text!r}: permission denied")
+    return out
+
+
+def _check_inputs(args):
+    """Everything the run needs, from the parsed arguments; UsageError names what is wrong."""
     from eom.participant import body_params, load_participant, participant_file
 
-    ap = argparse.ArgumentParser(prog="python -m neuromech.simulate", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--participant", default="1", help="shipped participant number or name (1, WBDS01) or a TOML file")
-    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
-    ap.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
-    ap.add_argument("--out", required=True, help="output folder")
-    ap.add_argument("--plot", action="store_true", help="also write run.png (angles, GRF, pitch)")
-    ap.add_argument("--dt", type=float, default=SimConfig.dt, help="integrator step, s (delays must be multiples)")
-    ap.add_argument("--record-every", type=int, default=SimConfig.substeps, help="steps per recorded sample")
-    args = ap.parse_args(argv)
+    duration = _cli_number("--duration", args.duration, 0.0, MAX_DURATION, True, "s")
+    dt = _cli_number("--dt", args.dt, 1e-5, 5e-3, False, "s")
     try:
-        cfg = SimConfig(dt=args.dt, substeps=args.record_every)
-        src = Path(args.participant) if args.participant.endswith(".toml") else participant_file(args.participant)
-        part = load_participant(src)
-        p = load_params(args.params, body_params(part))
-    except (ValueError, FileNotFoundError) as e:
-        ap.error(str(e))
-    res = simulate(p, args.duration, cfg)
-    from neuromech.report import plot_run, write_outputs
+        every = int(args.record_every)
+    except ValueError:
+        every = None
+    if every is None or not 1 <= every <= 1000:
+        raise UsageError(f"--record-every: expected an integer in [1, 1000], got {args.record_every!r}")
+    try:
+        cfg = SimConfig(dt=dt, substeps=every)
+    except ValueError as e:
+        raise UsageError(f"--dt: {e}") from None
+    out = _check_out(args.out)
+    src = args.participant
+    try:
+        if not src.strip():
+            raise ValueError("expected a shipped participant number or name (1, WBDS01) or a TOML file, got ''")
+        if src.endswith(".toml") or "/" in src or Path(src).exists():
+            path = Path(src)
+            if not path.exists():
+                raise ValueError(f"{src}: no such file")
+            if not path.is_file():
+                raise ValueError(f"{src}: is not a file (a TOML file with a [participant] table is expected)")
+        else:
+            path = participant_file(src)
+        part = load_participant(path)
+        body = body_params(part)
+    except (ValueError, FileNotFoundError, OSError) as e:
+        raise UsageError(f"--participant: {e}") from None
+    try:
+        p = load_params(args.params, body)
+    except ValueError as e:
+        raise UsageError(f"--params: {e}") from None
+    return p, cfg, part, duration, out
 
-    summary = write_outputs(res, Path(args.out), part)
-    if args.plot:
-        plot_run(res, Path(args.out) / "run.png")
-    print(json.dumps(summary, indent=1))
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line (see the module docstring); returns the exit status (2: usage error)."""
+    ap = _parser()
+    try:
+        args = ap.parse_args(argv)
+        p, cfg, part, duration, out = _check_inputs(args)
+    except UsageError as e:
+        msg = " ".join(str(e).split())
+        print(f"{ap.prog}: error: {msg}", file=sys.stderr)
+        return 2
+    except SystemExit as e:  # --help
+        return int(e.code or 0)
+    res = simulate(p, duration, cfg)
+    from neuromech.report import write_outputs
+
+    summary = write_outputs(res, out, part, plot=args.plot)
+    print(json.dumps(summary, indent=1, allow_nan=False))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

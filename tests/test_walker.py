@@ -218,14 +218,14 @@ def test_bad_parameters_are_rejected_with_their_names():
     assert len(p) == N_PARAMS
 
 
-@pytest.mark.parametrize("field,value,cause", [("qd", 1e3, "runaway"), ("qd", np.nan, "blow-up")])
-def test_a_blow_up_ends_as_a_fall_with_time_and_cause(walker, field, value, cause):
+@pytest.mark.parametrize("field,value,cause", [("qd", 1e3, "runaway"), ("qd", np.nan, "non-finite")])
+def test_a_blown_up_initial_state_is_an_infeasible_start_with_cause(walker, field, value, cause):
     p = nominal_params()
     x0 = initial_state(p, CFG)
     x0[state_layout(CFG)[field].start + 5] = value
     res = simulate(p, 2.0, CFG, x0=x0)
-    assert res.fell and cause in res.cause
-    assert 0.0 <= res.t_end < 0.2
+    assert res.status == "infeasible_start" and not res.fell and cause in res.cause
+    assert res.t_end == 0.0
 
 
 def test_metabolic_accumulator_matches_the_integral_of_recorded_power(walker):
