@@ -1,0 +1,207 @@
+"""Run configuration (TOML), validated field by field.
+
+Example ``run.toml`` (every key but ``out`` optional; relative paths are relative to the file)::
+
+    participant = "WBDS01"      # shipped name or number, a participant TOML, or "nominal"
+    out = "runs/WBDS01"         # run folder (store.sqlite, results)
+    seed = 1                    # same seed, same run, bit for bit
+    duration = 20.0             # simulated seconds per evaluation
+    dt = 0.0005                 # integrator step, s
+    pop_size = 100
+    backend = "processes"       # "serial" | "processes" | "dask"
+    workers = 2                 # processes backend
+    scheduler = "tcp://10.0.0.1:8786"   # dask backend
+    timeout_s = 120.0           # a simulation running longer is recorded as "timed_out"
+    retries = 2                 # a task whose worker died is retried this often
+    params = "fixed.json"       # {name: value} for the non-optimised parameters
+    start = "random"            # or a list of parameter JSON files seeding the first generation
+
+    [budget]                    # the run stops at the first rule met
+    stall_generations = 10      # the paper's rule: no new Pareto-optimal solution for this many
+    generations = 1000
+    evaluations = 100000
+    time_s = 86400.0
+
+A bad file raises :class:`ConfigError` naming the field and the allowed values.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from optim.backends import BACKENDS
+
+
+class ConfigError(ValueError):
+    """A run configuration that cannot be used; the message names the field."""
+
+
+@dataclass(frozen=True)
+class Budget:
+    stall_generations: int = 10
+    generations: int | None = 1000
+    evaluations: int | None = None
+    time_s: float | None = None
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    out: Path
+    participant: str | None = None
+    seed: int = 1
+    duration: float = 20.0
+    dt: float = 5e-4
+    pop_size: int = 100
+    backend: str = "processes"
+    workers: int = field(default_factory=lambda: os.cpu_count() or 1)
+    scheduler: str | None = None
+    timeout_s: float = 120.0
+    retries: int = 2
+    params: Path | None = None
+    start: tuple[Path, ...] = ()          # empty: random initial population
+    eval_delay_s: float = 0.0
+    budget: Budget = Budget()
+    source: Path | None = None
+
+    def as_json(self) -> dict:
+        d = asdict(self)
+        return {k: (str(v) if isinstance(v, Path) else [str(s) for s in v] if k == "start" else v)
+                for k, v in d.items()}
+
+
+TOP_KEYS = ("participant", "out", "seed", "duration", "dt", "pop_size", "backend", "workers", "scheduler",
+            "timeout_s", "retries", "params", "start", "eval_delay_s", "budget")
+BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s")
+
+
+def _int(name: str, v, lo: int, hi: int | None = None) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+        rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ConfigError(f"{name} = {v!r}: must be an integer {rng}")
+    return v
+
+
+def _float(name: str, v, lo: float, hi: float, lo_open: bool = False) -> float:
+    ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and \
+        (v > lo if lo_open else v >= lo) and v <= hi
+    if not ok:
+        raise ConfigError(f"{name} = {v!r}: must be a number in {'(' if lo_open else '['}{lo}, {hi}]")
+    return float(v)
+
+
+def _path(name: str, v, base: Path, must_exist: bool) -> Path:
+    if not isinstance(v, str) or not v:
+        raise ConfigError(f"{name} = {v!r}: must be a file path (string)")
+    p = Path(v)
+    p = p if p.is_absolute() else base / p
+    if must_exist and not p.is_file():
+        raise ConfigError(f"{name} = {v!r}: no such file ({p})")
+    return p
+
+
+def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) -> RunConfig:
+    """A :class:`RunConfig` from a parsed TOML document (paths relative to ``base``)."""
+    unknown = sorted(set(doc) - set(TOP_KEYS))
+    if unknown:
+        raise ConfigError(f"unknown field(s) {unknown}; allowed fields: {list(TOP_KEYS)}")
+    if "out" not in doc:
+        raise ConfigError("out: missing (the run folder, a path)")
+    kw: dict = {"out": _path("out", doc["out"], base, False), "source": source}
+    if "participant" in doc:
+        v = doc["participant"]
+        if isinstance(v, int) and not isinstance(v, bool):
+            v = str(v)
+        if not isinstance(v, str) or not v:
+            raise ConfigError(f"participant = {v!r}: must be a shipped name (e.g. 'WBDS01'), a number, a "
+                              "participant TOML file or 'nominal'")
+        if v != "nominal":
+            from eom.participant import participant_file, shipped_participants
+
+            if v.endswith(".toml"):
+                v = str(_path("participant", v, base, True))
+            else:
+                try:
+                    participant_file(v)
+                except (ValueError, FileNotFoundError):
+                    raise ConfigError(f"participant = {v!r}: not a shipped participant; allowed: "
+                                      f"{shipped_participants()}, a participant TOML file or 'nominal'") from None
+            kw["participant"] = v
+    if "seed" in doc:
+        kw["seed"] = _int("seed", doc["seed"], 0, 2**63 - 1)
+    if "duration" in doc:
+        kw["duration"] = _float("duration", doc["duration"], 0.0, 3600.0, lo_open=True)
+    if "dt" in doc:
+        kw["dt"] = _float("dt", doc["dt"], 1e-5, 5e-3)
+    if "pop_size" in doc:
+        kw["pop_size"] = _int("pop_size", doc["pop_size"], 2, 100000)
+    if "backend" in doc:
+        if doc["backend"] not in BACKENDS:
+            raise ConfigError(f"backend = {doc['backend']!r}: allowed values {list(BACKENDS)}")
+        kw["backend"] = doc["backend"]
+    if "workers" in doc:
+        kw["workers"] = _int("workers", doc["workers"], 1, 4096)
+    if "scheduler" in doc:
+        v = doc["scheduler"]
+        if not isinstance(v, str) or "://" not in v:
+            raise ConfigError(f"scheduler = {v!r}: must be a Dask scheduler address such as 'tcp://127.0.0.1:8786'")
+        kw["scheduler"] = v
+    if kw.get("backend") == "dask" and not kw.get("scheduler"):
+        raise ConfigError("scheduler: missing; backend 'dask' needs a scheduler address such as "
+                          "'tcp://127.0.0.1:8786'")
+    if "timeout_s" in doc:
+        kw["timeout_s"] = _float("timeout_s", doc["timeout_s"], 0.0, 86400.0, lo_open=True)
+    if "retries" in doc:
+        kw["retries"] = _int("retries", doc["retries"], 0, 100)
+    if "params" in doc:
+        kw["params"] = _path("params", doc["params"], base, True)
+    if "start" in doc:
+        v = doc["start"]
+        if v == "random":
+            kw["start"] = ()
+        elif isinstance(v, list) and v and all(isinstance(s, str) for s in v):
+            kw["start"] = tuple(_path("start", s, base, True) for s in v)
+        else:
+            raise ConfigError(f"start = {v!r}: allowed values 'random' or a non-empty list of parameter JSON files")
+    if "eval_delay_s" in doc:
+        kw["eval_delay_s"] = _float("eval_delay_s", doc["eval_delay_s"], 0.0, 60.0)
+    if "budget" in doc:
+        b = doc["budget"]
+        if not isinstance(b, dict):
+            raise ConfigError(f"budget = {b!r}: must be a table with fields {list(BUDGET_KEYS)}")
+        unknown = sorted(set(b) - set(BUDGET_KEYS))
+        if unknown:
+            raise ConfigError(f"unknown field(s) {['budget.' + u for u in unknown]}; allowed fields in [budget]: "
+                              f"{list(BUDGET_KEYS)}")
+        bk = {}
+        if "stall_generations" in b:
+            bk["stall_generations"] = _int("budget.stall_generations", b["stall_generations"], 1)
+        if "generations" in b:
+            bk["generations"] = _int("budget.generations", b["generations"], 1)
+        if "evaluations" in b:
+            bk["evaluations"] = _int("budget.evaluations", b["evaluations"], 1)
+        if "time_s" in b:
+            bk["time_s"] = _float("budget.time_s", b["time_s"], 0.0, 1e9, lo_open=True)
+        kw["budget"] = Budget(**bk)
+    if kw.get("start") and len(kw["start"]) > kw.get("pop_size", RunConfig.pop_size):
+        raise ConfigError(f"start: {len(kw['start'])} files for pop_size = {kw.get('pop_size', RunConfig.pop_size)}; "
+                          "at most pop_size allowed")
+    return RunConfig(**kw)
+
+
+def load_config(path: str | Path) -> RunConfig:
+    """Read and validate a run configuration TOML file."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such configuration file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    try:
+        return parse_config(doc, path.parent, path)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None

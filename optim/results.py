@@ -1,0 +1,156 @@
+"""Results of a run: the paper's optimum, the Pareto front, the archive for Fig. 3, run facts.
+
+:func:`pick_optimum` applies Endo & Herr's rule (Section III-A): among the walkers in the speed
+band (completed, 1.2-1.35 m/s), those whose net COT (Krishnaswamy et al. 2011, eq. 13) lies
+within one SD of the human net COT near 1.25 m/s; of those, the one with the highest mean R.
+
+The human value: the paper takes it from Herr & Grabowski (2012) [9] ("total 0.35 J/Nm minus
+basal"), but the number and its SD were lost from our copy of the paper and were not found in
+the source (``shared/reference/paper-numbers.md`` §5: "The non-amputee net COT at 1.25 m/s (value
+and SD) was not found").  :data:`HUMAN_NET_COT` therefore uses the commonly quoted human net COT
+at about 1.25-1.3 m/s, 0.20-0.24 J/(N m) (paper-numbers.md §5, marked there as recalled and
+unverified): mean 0.22 J/(N m), SD 0.02 J/(N m) (half that range) -- an assumption, recorded
+in every ``run.json``; pass ``human=(mean, sd, source)`` to use another value.
+
+:func:`write_results` writes into a results folder (e.g. ``results/WBDS01/``):
+
+* ``optimum.json``: ``{name: value}`` of every non-body parameter of the optimum, accepted as it
+  is by ``python -m neuromech.simulate --participant P --params optimum.json``;
+* ``front.csv``: the Pareto front (non-dominated band walkers of the whole archive: f1 = COT,
+  f2 = 1 - mean R) with their 28 parameter values;
+* ``archive.csv``: every band walker (generation, COT under the three models, R per joint,
+  mean R, speed), enough to redraw Fig. 3;
+* ``run.json``: commands, seed, generations, evaluations, wall time, stop reason, the human COT
+  used, the optimum and how it was chosen.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from optim.store import Store
+
+HUMAN_NET_COT: tuple[float, float, str] = (
+    0.22, 0.02,
+    "assumed: commonly quoted human net COT 0.20-0.24 J/(N m) near 1.25-1.3 m/s (shared/reference/"
+    "paper-numbers.md §5, unverified); mean = mid-range, SD = half the range. The paper's value "
+    "(Herr & Grabowski 2012, its ref. [9]) was not found")
+
+ARCHIVE_COLUMNS = ("generation", "idx", "speed", "cot_krishnaswamy2011", "cot_umberger2003", "cot_bhargava2004",
+                   "r_ankle", "r_knee", "r_hip", "r_mean", "f1", "f2", "steps", "distance")
+
+
+def band_walkers(store: Store) -> list:
+    """Rows of every completed walk inside the speed band (constraint satisfied)."""
+    return store.evaluations("status = 'completed' AND g <= 0")
+
+
+def pareto_rows(rows) -> list:
+    """The non-dominated rows on (f1, f2)."""
+    if not rows:
+        return []
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    F = np.array([[r["f1"], r["f2"]] for r in rows])
+    nd = NonDominatedSorting().do(F, only_non_dominated_front=True)
+    return sorted((rows[k] for k in nd), key=lambda r: (r["f1"], r["f2"]))
+
+
+def pick_optimum(rows, human: tuple[float, float, str] = HUMAN_NET_COT) -> tuple[object | None, str]:
+    """``(row, rule)``: the paper's optimum among band-walker ``rows`` (see module docstring).
+
+    If no band walker's COT is within one SD, the band walker nearest the human COT range is
+    taken (ties: highest mean R) and ``rule`` says so; ``(None, reason)`` without band walkers."""
+    mean, sd = human[0], human[1]
+    rows = [r for r in rows if r["cot_krishnaswamy2011"] is not None and r["r_mean"] is not None]
+    if not rows:
+        return None, "no walker in the speed band with a COT and R"
+    inside = [r for r in rows if abs(r["cot_krishnaswamy2011"] - mean) <= sd]
+    if inside:
+        return max(inside, key=lambda r: (r["r_mean"], -r["generation"], -r["idx"])), "paper"
+    best = min(rows, key=lambda r: (abs(r["cot_krishnaswamy2011"] - mean) - sd, -r["r_mean"]))
+    return best, (f"fallback: no band walker within {mean:g} +- {sd:g} J/(N m); the nearest "
+                  f"(COT {best['cot_krishnaswamy2011']:.3f})")
+
+
+def optimum_params(store: Store, row) -> dict[str, float]:
+    """``{name: value}`` of every non-body parameter of the evaluated ``row``."""
+    from eom.params import BODY_PARAM_NAMES
+    from neuromech.params import PARAM_NAMES
+    from optim.problem import Context, ProblemSpec
+
+    s = store.get("spec")
+    spec = ProblemSpec(participant=s["participant"], fixed=tuple((k, v) for k, v in s["fixed"]),
+                       duration=s["duration"], dt=s["dt"], band=tuple(s["band"]))
+    p = Context(spec).params(np.frombuffer(row["x"], dtype="<f8"))
+    return {n: float(v) for n, v in zip(PARAM_NAMES, p) if n not in BODY_PARAM_NAMES}
+
+
+def _write_csv(path: Path, header, rows) -> None:
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for r in rows:
+            w.writerow(["" if v is None else (f"{v:.10g}" if isinstance(v, float) else v) for v in r])
+
+
+def write_results(run_dir: str | Path, results_dir: str | Path, command: str | None = None,
+                  human: tuple[float, float, str] = HUMAN_NET_COT) -> dict:
+    """Write optimum.json, front.csv, archive.csv and run.json (see module docstring); return run.json."""
+    results_dir = Path(results_dir)
+    results_dir.mkdir(parents=True, exist_ok=True)
+    store = Store(run_dir)
+    try:
+        rows = band_walkers(store)
+        _write_csv(results_dir / "archive.csv", ARCHIVE_COLUMNS, ([r[c] for c in ARCHIVE_COLUMNS] for r in rows))
+        front = pareto_rows(rows)
+        names = list(json.loads(front[0]["params"])) if front else []
+        _write_csv(results_dir / "front.csv", (*ARCHIVE_COLUMNS, *names),
+                   ([r[c] for c in ARCHIVE_COLUMNS] + list(json.loads(r["params"]).values()) for r in front))
+        best, rule = pick_optimum(rows, human)
+        gens = store.generations()
+        sessions = int(store.get("sessions", 0))
+        info = {
+            "commands": _commands(store, sessions, command),
+            "seed": store.get("spec", {}).get("seed"),
+            "participant": store.get("spec", {}).get("participant"),
+            "config": store.get("config"),
+            "generations": gens[-1]["generation"] if gens else 0,
+            "evaluations": store.count(),
+            "wall_time_s": gens[-1]["elapsed_s"] if gens else 0.0,
+            "stop": (store.get("summary") or {}).get("stop"),
+            "band_walkers": len(rows),
+            "front_size": len(front),
+            "human_net_cot": {"mean": human[0], "sd": human[1], "source": human[2]},
+            "optimum_rule": rule,
+            "optimum": None,
+        }
+        opt_file = results_dir / "optimum.json"
+        if best is not None:
+            params = optimum_params(store, best)
+            opt_file.write_text(json.dumps(params, indent=1) + "\n")
+            info["optimum"] = {c: best[c] for c in (*ARCHIVE_COLUMNS, "status", "time_walked")}
+        elif opt_file.exists():
+            opt_file.unlink()
+        (results_dir / "run.json").write_text(json.dumps(info, indent=1, default=_default) + "\n")
+        return info
+    finally:
+        store.close()
+
+
+def _commands(store: Store, sessions: int, command: str | None) -> list[str]:
+    cmds = [store.get(f"command_{k}") for k in range(1, sessions + 1)]
+    return cmds + ([command] if command and command not in cmds else [])
+
+
+def _default(o):
+    if isinstance(o, np.floating | np.integer):
+        return o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return str(o)

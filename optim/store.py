@@ -1,0 +1,173 @@
+"""The run store: one SQLite file (``store.sqlite`` in the run folder), safe against crashes.
+
+Tables
+------
+``run``          key/value settings of the run (JSON values): spec, seed, configuration, sessions.
+``evaluations``  every evaluated individual, committed as it arrives: generation, index in the
+                 generation, design vector (float64 bytes, exact) and parameter values (JSON,
+                 the 28 optimised ones by name), objectives f1 (eq. 12) and f2 (eq. 14),
+                 constraint g, status, cause, time walked, distance, steps, speed, COT per
+                 metabolic model, R per joint and mean R, wall time (s), attempts, session.
+``generations``  one row per finished generation: counts, best values, stall counter, elapsed.
+``checkpoints``  after every generation: the pickled pymoo algorithm (population, state and its
+                 ``numpy.random.Generator``), the RNG state as JSON (readable), the stop-rule state.
+
+The database runs in WAL mode with ``synchronous=FULL``: a process killed at any moment (even
+SIGKILL) leaves every committed row intact, and a reader may open the file while a run writes.
+A generation's checkpoint and its ``generations`` row are committed in one transaction.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import pickle
+import sqlite3
+import time
+from pathlib import Path
+
+import numpy as np
+
+STORE_NAME = "store.sqlite"
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS run (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS evaluations (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    generation INTEGER NOT NULL,
+    idx INTEGER NOT NULL,
+    x_hash TEXT NOT NULL,
+    x BLOB NOT NULL,
+    params TEXT NOT NULL,
+    f1 REAL, f2 REAL, g REAL,
+    status TEXT NOT NULL, cause TEXT,
+    time_walked REAL, duration REAL, distance REAL, steps INTEGER, speed REAL, strides INTEGER,
+    cot_krishnaswamy2011 REAL, cot_umberger2003 REAL, cot_bhargava2004 REAL,
+    r_ankle REAL, r_knee REAL, r_hip REAL, r_mean REAL,
+    wall_s REAL, attempts INTEGER, session INTEGER, created REAL,
+    UNIQUE (generation, idx)
+);
+CREATE INDEX IF NOT EXISTS evaluations_hash ON evaluations (x_hash);
+CREATE TABLE IF NOT EXISTS generations (
+    generation INTEGER PRIMARY KEY,
+    n_eval INTEGER, n_total INTEGER, walkers INTEGER, in_band INTEGER,
+    best_cot REAL, best_r REAL, front_size INTEGER, stall INTEGER, elapsed_s REAL, finished REAL
+);
+CREATE TABLE IF NOT EXISTS checkpoints (
+    generation INTEGER PRIMARY KEY, algorithm BLOB NOT NULL, rng_state TEXT, state TEXT, created REAL
+);
+"""
+
+EVAL_COLUMNS = ("generation", "idx", "x_hash", "x", "params", "f1", "f2", "g", "status", "cause", "time_walked",
+                "duration", "distance", "steps", "speed", "strides", "cot_krishnaswamy2011", "cot_umberger2003",
+                "cot_bhargava2004", "r_ankle", "r_knee", "r_hip", "r_mean", "wall_s", "attempts", "session",
+                "created")
+
+
+def x_hash(x: np.ndarray) -> str:
+    """Hash of a design vector's exact float64 bytes."""
+    return hashlib.sha256(np.ascontiguousarray(x, dtype="<f8").tobytes()).hexdigest()[:32]
+
+
+class Store:
+    """A run's SQLite store (see module docstring)."""
+
+    def __init__(self, path: str | Path) -> None:
+        path = Path(path)
+        if path.is_dir() or path.suffix != ".sqlite":
+            path = path / STORE_NAME
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self.db = sqlite3.connect(str(path), timeout=60, isolation_level=None)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=FULL")
+        self.db.executescript(_SCHEMA)
+        self.db.row_factory = sqlite3.Row
+
+    def close(self) -> None:
+        self.db.close()
+
+    # ---------------------------------------------------------------- run settings
+    def set(self, key: str, value) -> None:
+        self.db.execute("INSERT OR REPLACE INTO run (key, value) VALUES (?, ?)", (key, json.dumps(value)))
+
+    def get(self, key: str, default=None):
+        row = self.db.execute("SELECT value FROM run WHERE key = ?", (key,)).fetchone()
+        return default if row is None else json.loads(row[0])
+
+    # ---------------------------------------------------------------- evaluations
+    def add_evaluation(self, generation: int, idx: int, x: np.ndarray, names: tuple[str, ...], values: np.ndarray,
+                       rec: dict, session: int = 0) -> None:
+        """Insert one evaluation (ignored if this (generation, idx) is already stored)."""
+        m = rec["metrics"]
+        cot, r = m.get("cot") or {}, m.get("r") or {}
+        row = (generation, idx, x_hash(x), np.ascontiguousarray(x, dtype="<f8").tobytes(),
+               json.dumps(dict(zip(names, map(float, values)))), float(rec["F"][0]), float(rec["F"][1]),
+               float(rec["G"][0]), m["status"], m["cause"], m["time_walked"], m["duration"], m["distance"], m["steps"],
+               m["speed"], m.get("strides", 0), cot.get("krishnaswamy2011"), cot.get("umberger2003"),
+               cot.get("bhargava2004"), r.get("ankle"), r.get("knee"), r.get("hip"), m.get("r_mean"),
+               rec.get("wall_s"), rec.get("attempts", 1), session, time.time())
+        self.db.execute(f"INSERT OR IGNORE INTO evaluations ({', '.join(EVAL_COLUMNS)}) "
+                        f"VALUES ({', '.join('?' * len(EVAL_COLUMNS))})", row)
+
+    def evaluations(self, where: str = "", args: tuple = ()) -> list[sqlite3.Row]:
+        sql = "SELECT * FROM evaluations" + (f" WHERE {where}" if where else "") + " ORDER BY generation, idx"
+        return self.db.execute(sql, args).fetchall()
+
+    def cached(self) -> dict[tuple[int, str], dict]:
+        """``{(generation, x_hash): record}`` of every stored evaluation (for a resume)."""
+        out = {}
+        for row in self.evaluations():
+            out[(row["generation"], row["x_hash"])] = row_to_record(row)
+        return out
+
+    def count(self) -> int:
+        return self.db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
+
+    # ---------------------------------------------------------------- generations and checkpoints
+    def checkpoint(self, generation: int, algorithm_blob: bytes, rng_state: dict, state: dict, summary: dict) -> None:
+        """The generation's checkpoint and summary row, in one transaction."""
+        cols = ("generation", "n_eval", "n_total", "walkers", "in_band", "best_cot", "best_r", "front_size", "stall",
+                "elapsed_s", "finished")
+        vals = (generation, *(summary.get(c) for c in cols[1:-1]), time.time())
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            self.db.execute(f"INSERT OR REPLACE INTO generations ({', '.join(cols)}) VALUES "
+                            f"({', '.join('?' * len(cols))})", vals)
+            self.db.execute("INSERT OR REPLACE INTO checkpoints (generation, algorithm, rng_state, state, created) "
+                            "VALUES (?, ?, ?, ?, ?)",
+                            (generation, algorithm_blob, json.dumps(rng_state, default=str), json.dumps(state),
+                             time.time()))
+            self.db.execute("DELETE FROM checkpoints WHERE generation < ?", (generation - 2,))
+            self.db.execute("COMMIT")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+
+    def last_checkpoint(self) -> tuple[int, object, dict] | None:
+        """``(generation, algorithm, state)`` of the newest checkpoint, or None."""
+        row = self.db.execute("SELECT generation, algorithm, state FROM checkpoints "
+                              "ORDER BY generation DESC LIMIT 1").fetchone()
+        if row is None:
+            return None
+        return row["generation"], pickle.loads(row["algorithm"]), json.loads(row["state"])
+
+    def generations(self) -> list[sqlite3.Row]:
+        return self.db.execute("SELECT * FROM generations ORDER BY generation").fetchall()
+
+
+def row_to_record(row: sqlite3.Row) -> dict:
+    """An ``evaluations`` row back as the record :func:`optim.problem.evaluate_point` returns."""
+    metrics = {
+        "status": row["status"], "cause": row["cause"], "time_walked": row["time_walked"],
+        "duration": row["duration"], "distance": row["distance"], "steps": row["steps"], "speed": row["speed"],
+        "cot": {m: row[f"cot_{m}"] for m in ("krishnaswamy2011", "umberger2003", "bhargava2004")},
+        "r": {j: row[f"r_{j}"] for j in ("ankle", "knee", "hip")}, "r_mean": row["r_mean"],
+        "strides": row["strides"],
+    }
+    return {"F": np.array([row["f1"], row["f2"]]), "G": np.array([row["g"]]), "metrics": metrics,
+            "wall_s": row["wall_s"], "attempts": row["attempts"]}
+
+
+def rows_as_dicts(rows) -> list[dict]:
+    return [{k: row[k] for k in row.keys() if k != "x"} for row in rows]
