@@ -2,8 +2,8 @@
 
 Standalone script, run in a subprocess by ``tests/test_opensim_oracle.py``: the ``opensim``
 pip package ships its own libcasadi, which cannot live in one process with the ``casadi``
-pip package, so this file imports only ``opensim``, ``numpy`` and ``json`` (never casadi
-or anything of ``eom`` that pulls it in).
+pip package, so this file imports only ``opensim``, ``numpy``, ``json`` and the casadi-free
+:mod:`neuromech.opensim_export` (never casadi or anything of ``eom`` that pulls it in).
 
 Usage::
 
@@ -25,13 +25,12 @@ with the coordinates, torques and contact forces ordered and signed as in
 
 Segments in the order hat, thigh_r, shank_r, foot_r, thigh_l, shank_l, foot_l.
 
-OpenSim model: ground -> PlanarJoint (coordinates rz, tx, ty, translation in ground axes)
--> HAT body whose origin is the hip joint; for each leg PinJoints about z: HAT -> thigh at
-the hip, thigh -> shank at (0, -l_thigh), shank -> foot at (0, -l_shank).  Coordinate
-map (from the frame rotations in eom/derive.py: T = -pitch about z, A = T + hip,
-S = A - knee, F = S + ankle)::
+OpenSim model: the ``.osim`` that :mod:`neuromech.opensim_export` writes (ground ->
+PlanarJoint -> HAT whose origin is the hip joint; PinJoints at hips, knees and ankles), loaded
+from a temporary file, so this oracle also checks the exported model.  Coordinate map
+(``neuromech.opensim_export.COORD_MAP``)::
 
-    rz = -pitch, tx = x, ty = y, hip pin = +hip, knee pin = -knee, ankle pin = +ankle
+    pelvis_tilt = -pitch, x = x, y = y, hip/knee/ankle pins = +hip/+knee/+ankle
 
 Joint torques are CoordinateActuators (optimal force 1) whose actuation is overridden
 with the torque times the same sign; contact forces are PrescribedForces on the feet at
@@ -42,17 +41,17 @@ from __future__ import annotations
 
 import json
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import opensim as osim
 
-SEGMENTS = ("hat", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l")
+from neuromech.opensim_export import COORD_MAP as _EXPORT_MAP
+from neuromech.opensim_export import SEGMENTS, write_model
+
 #: (OpenSim coordinate name, our coordinate index, sign): value_opensim = sign * ours
-COORD_MAP = (
-    ("rz", 2, -1.0), ("tx", 0, 1.0), ("ty", 1, 1.0),
-    ("hip_r", 3, 1.0), ("knee_r", 4, -1.0), ("ankle_r", 5, 1.0),
-    ("hip_l", 6, 1.0), ("knee_l", 7, -1.0), ("ankle_l", 8, 1.0),
-)
+COORD_MAP = tuple((name, idx, sign) for name, idx, sign, _ in _EXPORT_MAP)
 #: (actuated OpenSim coordinate, index in tau, sign)
 TAU_MAP = tuple((name, idx - 3, sign) for name, idx, sign in COORD_MAP[3:])
 
@@ -61,35 +60,15 @@ def _v3(x: float, y: float, z: float = 0.0) -> osim.Vec3:
     return osim.Vec3(float(x), float(y), float(z))
 
 
-def _body(name: str, mass: float, com: tuple[float, float], izz: float) -> osim.Body:
-    # only Izz matters for planar motion; Ixx = Iyy = Izz keeps the inertia physical
-    return osim.Body(name, float(mass), _v3(*com), osim.Inertia(float(izz), float(izz), float(izz)))
-
-
 def build_model(P: dict[str, float], fext: np.ndarray) -> tuple[osim.Model, dict, dict]:
-    """The OpenSim model for parameters ``P`` and constant contact forces ``fext`` (8,)."""
-    model = osim.Model()
-    model.setName("planar7")
-    model.setGravity(_v3(0.0, -P["g"], 0.0))
-    ground = model.getGround()
-    bodies = {"hat": _body("hat", P["m_hat"], (0.0, P["c_hat"]), P["i_hat"])}
-    model.addBody(bodies["hat"])
-    model.addJoint(osim.PlanarJoint("base", ground, _v3(0, 0, 0), _v3(0, 0, 0),
-                                    bodies["hat"], _v3(0, 0, 0), _v3(0, 0, 0)))
+    """The exported OpenSim model for parameters ``P``, plus constant contact forces ``fext``
+    (8,) and one actuator per joint coordinate."""
+    with tempfile.TemporaryDirectory() as tmp:
+        model = osim.Model(str(write_model(P, Path(tmp) / "planar7.osim")))
+    bodies = {s: model.updBodySet().get(s) for s in SEGMENTS}
     fidx = 0
     for side in ("r", "l"):
-        th = _body(f"thigh_{side}", P["m_thigh"], (0.0, -P["c_thigh"]), P["i_thigh"])
-        sh = _body(f"shank_{side}", P["m_shank"], (0.0, -P["c_shank"]), P["i_shank"])
-        ft = _body(f"foot_{side}", P["m_foot"], (P["foot_com_x"], P["foot_com_y"]), P["i_foot"])
-        for b in (th, sh, ft):
-            model.addBody(b)
-            bodies[b.getName()] = b
-        model.addJoint(osim.PinJoint(f"hip_{side}", bodies["hat"], _v3(0, 0, 0), _v3(0, 0, 0),
-                                     th, _v3(0, 0, 0), _v3(0, 0, 0)))
-        model.addJoint(osim.PinJoint(f"knee_{side}", th, _v3(0, -P["l_thigh"]), _v3(0, 0, 0),
-                                     sh, _v3(0, 0, 0), _v3(0, 0, 0)))
-        model.addJoint(osim.PinJoint(f"ankle_{side}", sh, _v3(0, -P["l_shank"]), _v3(0, 0, 0),
-                                     ft, _v3(0, 0, 0), _v3(0, 0, 0)))
+        ft = bodies[f"foot_{side}"]
         for pt in ("heel", "ball"):
             pf = osim.PrescribedForce(f"{pt}_{side}_force", ft)
             pf.setPointIsInGlobalFrame(False)
@@ -100,12 +79,6 @@ def build_model(P: dict[str, float], fext: np.ndarray) -> tuple[osim.Model, dict
                                  osim.Constant(0.0))
             fidx += 2
             model.addForce(pf)
-    # the pin joints' single coordinates are named "<joint>_coord_0"; rename them
-    names = {"base": ("rz", "tx", "ty")}
-    for j in range(model.getJointSet().getSize()):
-        joint = model.getJointSet().get(j)
-        for k, new in enumerate(names.get(joint.getName(), (joint.getName(),))):
-            joint.upd_coordinates(k).setName(new)
     actuators = {}
     for name, _, _ in TAU_MAP:
         act = osim.CoordinateActuator(name)
