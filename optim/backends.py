@@ -249,7 +249,6 @@ class DaskBackend(Backend):
         self._batch = 0
 
     def map(self, X, on_result: OnResult = None) -> list[dict]:
-        from distributed import wait as dwait
         from distributed.client import FutureCancelledError
 
         X = [np.asarray(x, float) for x in X]
@@ -271,12 +270,13 @@ class DaskBackend(Backend):
                 fut = self.client.submit(_dask_task, self.spec, X[i], pure=False,
                                          key=f"walk-eval-{os.getpid()}-{self._batch}-{i}")
                 running[fut] = (i, time.perf_counter())
-            now = time.perf_counter()
-            left = min(t0 + self.timeout_s - now for _, t0 in running.values())
-            done, _ = dwait(list(running), timeout=max(0.01, left), return_when="FIRST_COMPLETED")
+            # poll (distributed.wait needs a default client, which we do not install)
+            deadline = min(t0 for _, t0 in running.values()) + self.timeout_s
+            while not any(f.done() for f in running) and time.perf_counter() < deadline:
+                time.sleep(0.002)
             for fut in list(running):
                 i, t0 = running[fut]
-                if fut in done or fut.done():
+                if fut.done():
                     del running[fut]
                     try:
                         finish(i, fut.result())

@@ -144,8 +144,10 @@ def _archive_stats(store: Store) -> tuple[int, int, float | None, float | None]:
     return int(row[0] or 0), int(row[1] or 0), row[2], row[3]
 
 
-def run(cfg: RunConfig, resume: bool = False, out=sys.stdout, command: str | None = None) -> RunSummary:
-    """Run (or resume) the search of ``cfg``; print a progress line per generation."""
+def run(cfg: RunConfig, resume: bool = False, out=None, command: str | None = None) -> RunSummary:
+    """Run (or resume) the search of ``cfg``; print a progress line per generation to ``out``
+    (default stdout) and a final summary."""
+    out = sys.stdout if out is None else out
     spec = spec_of(cfg)
     store = Store(cfg.out)
     try:

@@ -1,0 +1,134 @@
+"""The search problem: eq. 12 ordering, eq. 14, the staged speed-band constraint (and why the
+constraint on walkers alone starves the search), the parameter scaling, the evaluation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from optim.evaluate import JOINTS, MET_MODELS, Metrics, evaluate
+from optim.problem import (
+    COT_CAP,
+    FALL_BASE,
+    SPEED_BAND,
+    Context,
+    ProblemSpec,
+    Scaling,
+    WalkingProblem,
+    constraint,
+    cost_eq12,
+    cost_eq14,
+    objectives,
+)
+
+T = 20.0
+
+
+def walk(cot=0.3, speed=1.3, r=0.9, status="completed", t=T, d=26.0, n=36) -> Metrics:
+    return Metrics(status=status, cause="completed" if status == "completed" else "hip too low", time_walked=t,
+                   duration=T, distance=d, steps=n, speed=speed,
+                   cot=dict(zip(MET_MODELS, (cot, cot, cot))), r=dict.fromkeys(JOINTS, r),
+                   r_mean=None if r is None else r, strides=8)
+
+
+def test_any_fall_costs_more_than_any_completed_walk() -> None:
+    rng = np.random.default_rng(0)
+    completed = [walk(cot=c, speed=s) for c, s in zip(rng.uniform(-1, 1e3, 200), rng.uniform(0, 3, 200))]
+    completed += [walk(cot=None), walk(cot=float(COT_CAP) * 100)]
+    falls = [walk(status=st, t=t, d=d, n=int(n)) for st, t, d, n in
+             zip(rng.choice(["fell", "blew_up", "infeasible_start", "timed_out", "error", "crashed"], 200),
+                 rng.uniform(0, T, 200), rng.uniform(-5, 1e3, 200), rng.integers(0, 500, 200))]
+    falls.append(walk(status="fell", t=T - 1e-9, d=1e4, n=10**4))  # a fall at the very end, far, many steps
+    worst_walk = max(cost_eq12(m) for m in completed)
+    best_fall = min(cost_eq12(m) for m in falls)
+    assert worst_walk <= COT_CAP < FALL_BASE <= best_fall
+    assert max(cost_eq12(m) for m in falls) <= FALL_BASE + 1.0
+
+
+def test_fall_cost_rewards_time_distance_and_steps() -> None:
+    base = walk(status="fell", t=2.0, d=2.0, n=3)
+    assert cost_eq12(walk(status="fell", t=4.0, d=2.0, n=3)) < cost_eq12(base)
+    assert cost_eq12(walk(status="fell", t=2.0, d=4.0, n=3)) < cost_eq12(base)
+    assert cost_eq12(walk(status="fell", t=2.0, d=2.0, n=6)) < cost_eq12(base)
+    # a blow-up earns nothing for what it covered before
+    assert cost_eq12(walk(status="blew_up", t=19.0, d=20.0, n=30)) == FALL_BASE + 1.0
+
+
+def test_completed_walk_costs_its_cot_and_eq14() -> None:
+    m = walk(cot=0.31, r=0.8)
+    assert cost_eq12(m) == pytest.approx(0.31)
+    assert cost_eq14(m) == pytest.approx(0.2)
+    assert cost_eq14(walk(r=None)) == 1.0
+
+
+def test_staged_constraint() -> None:
+    assert constraint(walk(speed=1.25)) == 0.0
+    assert constraint(walk(speed=SPEED_BAND[0])) == 0.0 and constraint(walk(speed=SPEED_BAND[1])) == 0.0
+    near, far = constraint(walk(speed=1.1)), constraint(walk(speed=0.5))
+    assert 0.0 < near < far < 1.0
+    assert 0.0 < constraint(walk(speed=1.5)) < 1.0
+    f1, f2 = constraint(walk(status="fell", t=10, d=10, n=15)), constraint(walk(status="fell", t=1, d=1, n=1))
+    assert 1.0 <= f1 < f2 <= 2.0
+
+
+def test_walker_constraint_alone_drops_walkers() -> None:
+    """Three fallers and one walker just outside the band, two survive.  With the band as a
+    constraint on completed walks only, fallers are feasible and the walker is dropped; with the
+    staged constraint the walker survives (with the best faller)."""
+    from pymoo.core.population import Population
+    from pymoo.core.problem import Problem
+    from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
+
+    ms = [walk(status="fell", t=3, d=3, n=4), walk(status="fell", t=2, d=2, n=3), walk(status="fell", t=1, d=1, n=1),
+          walk(speed=1.15, cot=0.4)]
+
+    def survivors(G):
+        F = np.array([[cost_eq12(m), cost_eq14(m)] for m in ms])
+        pop = Population.new(X=np.arange(len(ms), dtype=float)[:, None], F=F, G=np.array(G, float)[:, None])
+        prob = Problem(n_var=1, n_obj=2, n_ieq_constr=1, xl=0.0, xu=10.0)
+        out = RankAndCrowding().do(prob, pop, n_survive=2, random_state=np.random.default_rng(0))
+        return sorted(int(x) for x in out.get("X")[:, 0])
+
+    walkers_only = [0.0 if not m.completed else max(SPEED_BAND[0] - m.speed, m.speed - SPEED_BAND[1], 0) for m in ms]
+    assert 3 not in survivors(walkers_only)
+    assert survivors([constraint(m) for m in ms]) == [0, 3]
+
+
+def test_scaling_log_where_a_decade_or_more() -> None:
+    from neuromech.params import OPTIMISED, optimised_bounds
+
+    s = Scaling()
+    lo, hi = optimised_bounds()
+    logged = {n for n, flag in zip(OPTIMISED, s.log) if flag}
+    assert {"APF_k", "HE_k", "HF_k", "AD_k", "AKP_k", "KE_k", "KF_k", "KHP_k", "KHA_k", "lig_k",
+            "APF_f_max", "APF_l_opt"} == logged
+    assert np.allclose(s.decode(s.xl), lo) and np.allclose(s.decode(s.xu), hi)
+    x = np.random.default_rng(1).uniform(s.xl, s.xu)
+    assert np.allclose(s.encode(s.decode(x)), x)
+    assert len(OPTIMISED) == WalkingProblem(ProblemSpec()).n_var == 28
+
+
+def test_participant_and_fixed_values_enter_the_base() -> None:
+    from eom.participant import body_params, load_participant, participant_file
+    from neuromech.params import PARAM_INDEX
+
+    ctx = Context(ProblemSpec(participant="WBDS18", fixed=(("ankle_Kd", 0.7),)))
+    body = body_params(load_participant(participant_file("WBDS18")))
+    assert np.array_equal(ctx.base[: len(body)], body)
+    assert ctx.base[PARAM_INDEX["ankle_Kd"]] == 0.7
+    x = ctx.scaling.encode(ctx.base[ctx.index])
+    assert np.allclose(ctx.params(x), ctx.base)
+
+
+def test_evaluate_is_a_pure_measurement() -> None:
+    from neuromech.params import nominal_params
+
+    p = nominal_params()
+    a, b = evaluate(p, 0.6), evaluate(p, 0.6)
+    assert a == b
+    assert a.status in ("completed", "fell") and a.duration == 0.6 and 0 < a.time_walked <= 0.6
+    assert set(a.cot) == set(MET_MODELS) and set(a.r) == set(JOINTS)
+    F, G = objectives(a)
+    assert F.shape == (2,) and G.shape == (1,) and all(math.isfinite(v) for v in (*F, *G))
+    bad = evaluate(np.zeros(3), 0.6)
+    assert bad.status == "error" and "shape" in bad.cause

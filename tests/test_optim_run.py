@@ -1,0 +1,262 @@
+"""The NSGA-II runner end to end on tiny runs (population 6, 3 generations, 0.5-s simulations):
+serial, local processes and a Dask LocalCluster give the same run bit for bit; kill -9 in the
+middle of a generation, the store stays readable and --resume ends where the uninterrupted run
+ends; bad configurations are rejected naming the field; hung and dying workers; results."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optim.config import ConfigError, load_config, parse_config
+from optim.nsga import final_population, main, run
+from optim.store import Store
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = {"participant": "WBDS01", "seed": 7, "duration": 0.5, "pop_size": 6, "backend": "serial"}
+
+
+def _toml(d: dict) -> str:
+    lines, tables = [], []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            tables.append(f"[{k}]\n" + "".join(f"{kk} = {json.dumps(vv)}\n" for kk, vv in v.items()))
+        else:
+            lines.append(f"{k} = {json.dumps(v)}\n")
+    return "".join(lines) + "".join(tables)
+
+
+def _config(folder: Path, **over) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    d = {**TINY, "out": "run", "budget": {"generations": 3}, **over}
+    path = folder / "run.toml"
+    path.write_text(_toml(d))
+    return path
+
+
+def _rows(out: Path) -> list[tuple]:
+    db = sqlite3.connect(str(out / "store.sqlite"))
+    try:
+        return db.execute("SELECT generation, idx, x, f1, f2, g, status FROM evaluations "
+                          "ORDER BY generation, idx").fetchall()
+    finally:
+        db.close()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The uninterrupted serial run every other run is compared with."""
+    folder = tmp_path_factory.mktemp("reference")
+    cfg = load_config(_config(folder))
+    summary = run(cfg, out=open(os.devnull, "w"))
+    assert summary.generations == 3 and summary.evaluations == 18
+    return cfg.out
+
+
+def test_serial_run_store_and_progress(reference: Path, tmp_path: Path, capsys) -> None:
+    rows = _rows(reference)
+    assert len(rows) == 18 and {r[0] for r in rows} == {1, 2, 3}
+    store = Store(reference)
+    try:
+        gens = store.generations()
+        assert [g["generation"] for g in gens] == [1, 2, 3]
+        row = store.evaluations()[0]
+        for col in ("params", "f1", "f2", "g", "status", "cause", "time_walked", "distance", "speed",
+                    "cot_krishnaswamy2011", "cot_umberger2003", "cot_bhargava2004", "wall_s"):
+            assert row[col] is not None, col
+        assert len(json.loads(row["params"])) == 28
+        assert store.last_checkpoint()[0] == 3
+    finally:
+        store.close()
+    # the CLI: a second run into the same folder is refused; progress lines and a summary otherwise
+    cfg = _config(tmp_path, budget={"generations": 2})
+    assert main(["--config", str(cfg)]) == 0
+    out = capsys.readouterr().out
+    assert sum(ln.startswith("gen ") for ln in out.splitlines()) == 2
+    assert "eval/s" in out and "in band" in out and "done:" in out
+    assert main(["--config", str(cfg)]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_processes_backend_equals_serial(reference: Path, tmp_path: Path) -> None:
+    cfg = load_config(_config(tmp_path, backend="processes", workers=2))
+    run(cfg, out=open(os.devnull, "w"))
+    assert _rows(cfg.out) == _rows(reference)
+
+
+def test_dask_local_cluster_equals_serial(reference: Path, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        cfg = load_config(_config(tmp_path, backend="dask", scheduler=cluster.scheduler_address))
+        run(cfg, out=open(os.devnull, "w"))
+    assert _rows(cfg.out) == _rows(reference)
+
+
+def test_kill9_mid_generation_then_resume_equals_uninterrupted(reference: Path, tmp_path: Path) -> None:
+    path = _config(tmp_path, eval_delay_s=0.05)
+    db_file = tmp_path / "run" / "store.sqlite"
+    proc = subprocess.Popen([sys.executable, "-m", "optim.nsga", "--config", str(path)], cwd=str(ROOT),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    partial = None
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 120 and proc.poll() is None:
+            if db_file.exists():
+                try:
+                    db = sqlite3.connect(f"file:{db_file}?mode=ro", uri=True, timeout=1)
+                    ck = db.execute("SELECT MAX(generation) FROM checkpoints").fetchone()[0]
+                    n2 = db.execute("SELECT COUNT(*) FROM evaluations WHERE generation = 2").fetchone()[0]
+                    db.close()
+                except sqlite3.OperationalError:
+                    ck, n2 = None, 0
+                if ck == 1 and 1 <= n2 <= 4:
+                    os.kill(proc.pid, signal.SIGKILL)
+                    proc.wait(timeout=30)
+                    partial = n2
+                    break
+            time.sleep(0.005)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert partial is not None, f"did not catch generation 2 in flight: {proc.stderr.read().decode()[-2000:]}"
+    assert proc.returncode == -signal.SIGKILL
+    # the store survived: intact, the checkpoint of generation 1, the partial generation 2
+    db = sqlite3.connect(str(db_file))
+    assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    db.close()
+    store = Store(db_file)
+    try:
+        assert store.last_checkpoint()[0] == 1
+        kept = {(r["generation"], r["idx"]): r["x_hash"] for r in store.evaluations()}
+        assert sum(g == 2 for g, _ in kept) >= partial
+    finally:
+        store.close()
+    assert main(["--config", str(path), "--resume"]) == 0
+    assert _rows(tmp_path / "run") == _rows(reference)
+    for a, b in zip(final_population(tmp_path / "run"), final_population(reference)):
+        assert np.array_equal(a, b)
+    store = Store(db_file)
+    try:
+        again = {(r["generation"], r["idx"]): r["x_hash"] for r in store.evaluations()}
+        assert all(again[k] == v for k, v in kept.items())       # nothing evaluated before the kill was lost
+        assert store.get("sessions") == 2
+    finally:
+        store.close()
+
+
+BAD = [
+    ({"backend": "gpu"}, "backend"),
+    ({"backend": "dask"}, "scheduler"),
+    ({"pop_size": 1}, "pop_size"),
+    ({"pop_size": 6.5}, "pop_size"),
+    ({"duration": -1.0}, "duration"),
+    ({"participant": "WBDS99"}, "participant"),
+    ({"seed": "one"}, "seed"),
+    ({"start": "sobol"}, "start"),
+    ({"params": "missing.json"}, "params"),
+    ({"budget": {"generation": 3}}, "budget.generation"),
+    ({"budget": {"time_s": 0}}, "budget.time_s"),
+    ({"population": 10}, "population"),
+]
+
+
+@pytest.mark.parametrize("over, field", BAD)
+def test_bad_config_rejected_naming_the_field(over: dict, field: str, tmp_path: Path) -> None:
+    doc = {**TINY, "out": "run", **over}
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")) as e:
+        parse_config(doc, tmp_path)
+    assert "allowed" in str(e.value) or "must" in str(e.value) or "missing" in str(e.value) \
+        or "no such" in str(e.value) or "not a shipped" in str(e.value)
+
+
+def test_bad_config_file_cli(tmp_path: Path, capsys) -> None:
+    path = tmp_path / "run.toml"
+    path.write_text('out = "x"\nbackend = "threads"\n')
+    assert main(["--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "backend" in err and "'serial', 'processes', 'dask'" in err
+    path.write_text("out = \n")
+    assert main(["--config", str(path)]) == 2
+    assert "invalid TOML" in capsys.readouterr().err
+    assert parse_config({"out": "o"}, tmp_path).budget.stall_generations == 10
+
+
+def test_hung_simulation_timed_out_and_dead_worker_retried(tmp_path: Path) -> None:
+    from optim.backends import ProcessBackend
+    from optim.problem import ProblemSpec, Scaling
+
+    s = Scaling()
+    mid = 0.5 * (s.xl[0] + s.xu[0])
+    base = {"participant": None, "duration": 0.3}
+    hang = ProblemSpec(**base, fault=(("kind", "hang"), ("below", mid)))
+    with ProcessBackend(hang, workers=2, timeout_s=3.0) as b:
+        recs = b.map([s.xl, s.xu])
+    assert recs[0]["metrics"]["status"] == "timed_out" and recs[1]["metrics"]["status"] != "timed_out"
+    die_once = ProblemSpec(**base, fault=(("kind", "die"), ("below", mid), ("marker", str(tmp_path / "died"))))
+    with ProcessBackend(die_once, workers=1, timeout_s=30.0, retries=2) as b:
+        rec, = b.map([s.xl])
+        assert b.restarts == 1
+    assert rec["attempts"] == 2 and rec["metrics"]["status"] not in ("crashed", "error")
+
+
+@pytest.mark.slow
+def test_worker_dying_every_time_is_recorded_as_crashed() -> None:
+    from optim.backends import ProcessBackend
+    from optim.problem import ProblemSpec, Scaling
+
+    s = Scaling()
+    spec = ProblemSpec(duration=0.3, fault=(("kind", "die"), ("below", 0.5 * (s.xl[0] + s.xu[0]))))
+    with ProcessBackend(spec, workers=1, timeout_s=30.0, retries=1) as b:
+        rec, ok = b.map([s.xl, s.xu])
+    assert rec["metrics"]["status"] == "crashed" and rec["attempts"] == 2
+    assert ok["metrics"]["status"] != "crashed"
+
+
+def test_results_pick_the_papers_optimum(reference: Path, tmp_path: Path) -> None:
+    """Band walkers injected into a copy of the reference store: the paper's rule picks the
+    highest R within one SD of the human COT, and optimum.json runs as it is."""
+    import shutil
+
+    from neuromech.simulate import main as simulate_main
+    from optim.problem import Scaling
+    from optim.results import HUMAN_NET_COT, write_results
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(reference, run_dir)
+    s = Scaling()
+    store = Store(run_dir)
+    mean, sd, _ = HUMAN_NET_COT
+    cands = [(mean + 0.5 * sd, 0.80), (mean - 0.9 * sd, 0.85), (mean + 3 * sd, 0.95), (mean, 0.70)]
+    rng = np.random.default_rng(0)
+    try:
+        for k, (cot, r) in enumerate(cands):
+            x = rng.uniform(s.xl, s.xu)
+            m = {"status": "completed", "cause": "completed", "time_walked": 20.0, "duration": 20.0, "distance": 25.0,
+                 "steps": 36, "speed": 1.25, "strides": 8, "cot": dict.fromkeys(
+                     ("krishnaswamy2011", "umberger2003", "bhargava2004"), cot),
+                 "r": dict.fromkeys(("ankle", "knee", "hip"), r), "r_mean": r}
+            store.add_evaluation(99, k, x, s.names, s.decode(x), {"F": [cot, 1 - r], "G": [0.0], "metrics": m})
+    finally:
+        store.close()
+    res = tmp_path / "results"
+    info = write_results(run_dir, res, command="test")
+    assert info["optimum_rule"] == "paper" and info["optimum"]["r_mean"] == 0.85
+    assert info["human_net_cot"]["mean"] == mean and info["generations"] == 3 and info["seed"] == 7
+    archive = (res / "archive.csv").read_text().splitlines()
+    assert len(archive) == 1 + len(cands) and archive[0].startswith("generation,idx,speed,cot_krishnaswamy2011")
+    front = (res / "front.csv").read_text().splitlines()
+    assert len(front) == 1 + 2   # (mean - 0.9 sd, R .85) dominates the other two inside; (mean + 3 sd, R .95)
+    opt = json.loads((res / "optimum.json").read_text())
+    assert "APF_k" in opt and "m_hat" not in opt
+    assert simulate_main(["--participant", "WBDS01", "--params", str(res / "optimum.json"), "--duration", "0.2",
+                          "--out", str(tmp_path / "sim")]) in (None, 0)
+    assert (tmp_path / "sim" / "summary.json").is_file()
