@@ -37,7 +37,9 @@ Constraints
   with :func:`neuromech.muscle.force_length` and :func:`neuromech.muscle.force_velocity`
   (F_max, l_opt of the unit, ``clutch_v_max``, from :mod:`neuromech.params`); on unloaded
   intervals ``a_j = 0``;
-* fibre speed ``|v_j| <= v_max l_opt`` (the Hill curve's domain: f_V = 0 at ``-v_max``);
+* fibre speed ``-v_max l_opt <= v_j <= U_MAX v_max l_opt`` (shortening: the Hill curve's domain,
+  f_V = 0 at ``-v_max``; lengthening: a loose bound, :data:`U_MAX` = 5, where Aubert's branch
+  is on its plateau);
 * periodic fibre length (built in: node ``N`` is node 0).
 
 Objective: the metabolic energy over the cycle, Krishnaswamy et al. 2011 (the paper's
@@ -50,6 +52,12 @@ isometric clutch's energy
 which is what the walker integrates for a clutch unit (activation F/F_max at zero fibre
 velocity and l_opt; :meth:`neuromech.walker._Terms.metabolic_powers`).  ``E / E_iso`` is the
 ratio of the unit's COT contribution (both share the denominator m g d).
+
+Engagement and release happen between samples: in the interval where the unit releases
+(one end loaded, the other slack) the discretised fibre may lengthen while it carries the
+mean of the two end forces, which is cheap.  The effect is of the order of that interval's
+share of the force integral (0.1 % of the energy for a 2500 N bump on 100 intervals whose
+last loaded sample is 20 N; the closed-form test bounds it); finer cycles shrink it.
 
 The tendon rest length
 ~~~~~~~~~~~~~~~~~~~~~~
@@ -112,11 +120,18 @@ CLUTCH_UNITS: tuple[str, ...] = ("AD", "AKP", "KE", "KF", "KHP", "KHA")
 SMOOTH_EPS = 1e-4
 #: Bounds on the stiffness ratio k / k_given (the NSGA-II bounds are 0.1-5 x nominal).
 KAPPA_MIN, KAPPA_MAX = 0.05, 20.0
+#: Upper bound on the lengthening velocity [v_max l_opt] (shortening is bounded by -1).
+U_MAX = 5.0
+#: Stiffness ratios k/k_given from which Ipopt is started (the best solution is kept).
+STARTS = (1.0, 0.9, 1.1)
 #: Ipopt statuses counted as solved.
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Largest scaled constraint violation accepted in a returned solution (forces in F_max,
 #: lengths in l_opt, velocities in v_max l_opt).
 FEAS_TOL = 1e-6
+#: Forces below this fraction of F_max count as zero (the unit is slack there): an activation
+#: of ~1e-30 on an equality with a bound at 0 left Ipopt's multipliers unconverged.
+FORCE_EPS = 1e-6
 #: Tolerances of the periodicity check on the inputs: |x[-1] - x[0]| <= ATOL + RTOL * range.
 PERIODIC_RTOL, PERIODIC_ATOL = 1e-3, 1e-12
 
@@ -154,8 +169,8 @@ class UnitResult:
     unit: str
     success: bool
     status: str
-    iterations: int | None
-    solve_time_s: float | None  #: wall time of the Ipopt call
+    iterations: int | None  #: Ipopt iterations, summed over the starts
+    solve_time_s: float | None  #: wall time of the Ipopt calls (all starts)
     build_time_s: float  #: building the NLP (0 when the cached solver was reused)
     k_given: float
     energy_iso_J: float  #: isometric clutch energy over the cycle (input-derived, as the walker)
@@ -170,11 +185,13 @@ class UnitResult:
     fibre_length: np.ndarray | None = field(default=None, repr=False)  #: l_ce at the nodes [m]
     fibre_velocity: np.ndarray | None = field(default=None, repr=False)  #: per interval [m/s]
     activation: np.ndarray | None = field(default=None, repr=False)  #: per interval [0..1]
+    #: every Ipopt start: kappa0, status, success, iterations, solve_time_s, stiffness_ratio, cot_ratio
+    starts: list = field(default_factory=list, repr=False)
 
     def row(self) -> dict:
         """Scalar fields as a dict (no arrays), e.g. for a CSV or Markdown table."""
         d = asdict(self)
-        for k in ("fibre_length", "fibre_velocity", "activation"):
+        for k in ("fibre_length", "fibre_velocity", "activation", "starts"):
             d.pop(k)
         return d
 
@@ -314,25 +331,35 @@ def isometric_energy(cycle: UnitCycle) -> float:
     return float(metabolics.krishnaswamy_phi(0.0) * cycle.v_max * cycle.l_opt * h * f.sum())
 
 
-def reoptimise_unit(cycle: UnitCycle, *, fix_k: bool = False, eps: float = SMOOTH_EPS, verbose: bool = False,
-                    max_iter: int = 1000, tol: float = 1e-9) -> UnitResult:
+def reoptimise_unit(cycle: UnitCycle, *, fix_k: bool = False, starts: Sequence[float] = STARTS,
+                    eps: float = SMOOTH_EPS, verbose: bool = False, max_iter: int = 1000,
+                    tol: float = 1e-9) -> UnitResult:
     """Re-optimise the tendon stiffness of one clutch unit (see the module docstring).
 
-    ``fix_k`` holds the stiffness at ``k_given`` (only the offset, fibre and activation are
-    free); ``verbose`` prints Ipopt's log (quiet by default).  Invalid inputs raise
-    ``ValueError`` naming the field; a failed solve returns a result with ``success`` False,
-    Ipopt's status and ``None`` numbers.
+    Ipopt is started from each stiffness ratio in ``starts`` (default :data:`STARTS`: the
+    given stiffness and one on each side of it, as the cost has a ridge at the isometric
+    stiffness with a local minimum on either side) and the lowest solved energy is kept; every
+    start is listed in :attr:`UnitResult.starts`, and ``iterations`` and ``solve_time_s`` are
+    summed over them.  ``fix_k`` holds the stiffness at ``k_given`` (one start; only offset,
+    fibre and activation are free).  ``verbose`` prints Ipopt's log (quiet by default).
+
+    Invalid inputs raise ``ValueError`` naming the field; if no start solves, the result has
+    ``success`` False, the status of the first start and ``None`` numbers.
     """
     cy = validate_cycle(cycle)
     n = cy.force.size - 1
     h = cy.duration / n
     dl = cy.length_change[:-1] / cy.l_opt
     f = cy.force[:-1] / cy.f_max
+    f = np.where(f < FORCE_EPS, 0.0, f)
     e_iso = isometric_energy(cy)
     base = dict(unit=cy.name, k_given=cy.k_given, energy_iso_J=e_iso)
     if not np.any(f > 0):
         return UnitResult(success=False, status="No_Load (force is zero over the cycle)", iterations=0,
                           solve_time_s=0.0, build_time_s=0.0, **base)
+    kappas = (1.0,) if fix_k else tuple(float(k) for k in starts)
+    if not kappas or any(not (KAPPA_MIN <= k <= KAPPA_MAX) for k in kappas):
+        raise ValueError(f"starts: need stiffness ratios in [{KAPPA_MIN}, {KAPPA_MAX}], got {starts!r}")
     cached = _build.cache_info().currsize
     built = _build(n, float(eps), bool(verbose), int(max_iter), float(tol))
     build_time = built.build_time if _build.cache_info().currsize > cached else 0.0
@@ -340,49 +367,60 @@ def reoptimise_unit(cycle: UnitCycle, *, fix_k: bool = False, eps: float = SMOOT
     hv = h * cy.v_max
     loaded = f > 0
     f_prev = np.roll(f, 1)
-    loaded_int = (f + f_prev) > 0
-
-    # initial guess: the given spring, offset such that the force-weighted fibre length is l_opt
-    c0 = float(np.sum(f * (f / kref - dl)) / np.sum(f)) + 1.0
-    lam0 = np.clip(dl + c0 - f / kref, muscle.L_NORM_MIN, muscle.L_NORM_MAX)
-    u0 = (lam0 - np.roll(lam0, 1)) / hv
-    fl0, fv0, _ = (np.asarray(v).ravel() for v in _exact_curves().map(n)(0.5 * (lam0 + np.roll(lam0, 1)), u0))
-    a0 = np.where(loaded_int, np.clip(0.5 * (f + f_prev) / np.maximum(fl0 * np.maximum(fv0, 1e-3), 1e-3), 0, 1), 0)
+    fmid = 0.5 * (f + f_prev)
+    loaded_int = fmid > 0
 
     inf = np.inf
     k_lo, k_hi = (1.0, 1.0) if fix_k else (KAPPA_MIN, KAPPA_MAX)
     lbx = np.concatenate([[k_lo, -inf], np.full(n, muscle.L_NORM_MIN), np.zeros(n)])
     ubx = np.concatenate([[k_hi, inf], np.full(n, muscle.L_NORM_MAX), np.where(loaded_int, 1.0, 0.0)])
     lbg = np.concatenate([np.where(loaded, 0.0, -inf), np.where(loaded_int, 0.0, -inf), np.full(n, -1.0)])
-    ubg = np.concatenate([np.zeros(n), np.where(loaded_int, 0.0, inf), np.full(n, 1.0)])
-    x0 = np.concatenate([[1.0, c0], lam0, a0])
+    ubg = np.concatenate([np.zeros(n), np.where(loaded_int, 0.0, inf), np.full(n, U_MAX)])
     pval = np.concatenate([dl, f, [hv, kref]])
+    curves = _exact_curves().map(n)
 
-    t0 = time.perf_counter()
-    sol = built.solver(x0=x0, p=pval, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    solve_time = time.perf_counter() - t0
-    stats = built.solver.stats()
-    status = str(stats.get("return_status", "unknown"))
-    iters = int(stats.get("iter_count", -1))
-    x = np.asarray(sol["x"]).ravel()
-    g = np.asarray(sol["g"]).ravel()
-    viol = float(np.max(np.concatenate([np.maximum(lbg - g, 0), np.maximum(g - ubg, 0),
-                                        np.maximum(lbx - x, 0), np.maximum(x - ubx, 0)])))
-    ok = status in SOLVED and np.all(np.isfinite(x)) and viol <= FEAS_TOL
-    if status in SOLVED and not ok:
-        status = f"{status} (rejected: constraint violation {viol:.2g})"
-    res = UnitResult(success=bool(ok), status=status, iterations=iters, solve_time_s=solve_time,
-                     build_time_s=build_time, **base)
-    if not ok:
+    def initial_guess(kappa0: float) -> np.ndarray:
+        # spring kappa0 * k_given, offset putting the force-weighted fibre length at l_opt
+        ks = kappa0 * kref
+        c0 = float(np.sum(f * (f / ks - dl)) / np.sum(f)) + 1.0
+        lam0 = np.clip(dl + c0 - f / ks, muscle.L_NORM_MIN, muscle.L_NORM_MAX)
+        u0 = (lam0 - np.roll(lam0, 1)) / hv
+        fl0, fv0, _ = (np.asarray(v).ravel() for v in curves(0.5 * (lam0 + np.roll(lam0, 1)), u0))
+        a0 = np.where(loaded_int, np.clip(fmid / np.maximum(fl0 * np.maximum(fv0, 1e-3), 1e-3), 0, 1), 0)
+        return np.concatenate([[kappa0, c0], lam0, a0])
+
+    runs = []
+    for kappa0 in kappas:
+        t0 = time.perf_counter()
+        sol = built.solver(x0=initial_guess(kappa0), p=pval, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        dt = time.perf_counter() - t0
+        stats = built.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        x = np.asarray(sol["x"]).ravel()
+        g = np.asarray(sol["g"]).ravel()
+        viol = float(np.max(np.concatenate([np.maximum(lbg - g, 0), np.maximum(g - ubg, 0),
+                                            np.maximum(lbx - x, 0), np.maximum(x - ubx, 0)])))
+        ok = bool(status in SOLVED and np.all(np.isfinite(x)) and viol <= FEAS_TOL)
+        if status in SOLVED and not ok:
+            status = f"{status} (rejected: constraint violation {viol:.2g})"
+        runs.append(dict(kappa0=kappa0, status=status, success=ok, iterations=int(stats.get("iter_count", -1)),
+                         solve_time_s=dt, stiffness_ratio=float(x[0]) if ok else None,
+                         cot_ratio=float(sol["f"]) if ok else None, _x=x))
+    good = [r for r in runs if r["success"]]
+    best = min(good, key=lambda r: r["cot_ratio"]) if good else runs[0]
+    res = UnitResult(success=bool(good), status=best["status"], iterations=sum(r["iterations"] for r in runs),
+                     solve_time_s=sum(r["solve_time_s"] for r in runs), build_time_s=build_time,
+                     starts=[{k: v for k, v in r.items() if k != "_x"} for r in runs], **base)
+    if not good:
         return res
+    x = best["_x"]
     kappa, c = x[0], x[1]
     lam, a = x[2:2 + n], x[2 + n:]
     u = (lam - np.roll(lam, 1)) / hv
     lmid = 0.5 * (lam + np.roll(lam, 1))
     scale = cy.f_max * cy.v_max * cy.l_opt * h  # J per unit of (a * phi) per interval
-    e_opt = float(sol["f"]) * e_iso
-    fl, fv, phi = (np.asarray(v).ravel() for v in _exact_curves().map(n)(lmid, u))
-    fmid = 0.5 * (f + f_prev)
+    e_opt = best["cot_ratio"] * e_iso
+    fl, fv, phi = (np.asarray(v).ravel() for v in curves(lmid, u))
     a_exact = np.where(loaded_int, fmid / np.maximum(fl * fv, 1e-300), 0.0)
     e_exact = float(scale * np.sum(a_exact * phi))
     res.k_opt = float(kappa * cy.k_given)
@@ -458,7 +496,7 @@ def cycles_from_simulation(res, *, leg: str = "r", n: int = 101, threshold: floa
 
     An unsteady walk does not close its mean cycle exactly; the end mismatch is removed by
     subtracting a linear ramp (recorded in ``meta["end_mismatch"]``, with the number of
-    strides), and forces below 1e-9 F_max after that are set to 0.  Raises ``ValueError`` if
+    strides), and forces below :data:`FORCE_EPS` F_max after that are set to 0.  Raises ``ValueError`` if
     there is no complete stride.
     """
     from neuromech import mtu
@@ -488,14 +526,15 @@ def cycles_from_simulation(res, *, leg: str = "r", n: int = 101, threshold: floa
         mism = {"length_change": float(dl_m[-1] - dl_m[0]), "force": float(f_m[-1] - f_m[0])}
         dl_m = dl_m - ramp * mism["length_change"]
         f_m = f_m - ramp * mism["force"]
-        f_m[f_m < 1e-9 * P[f"{name}_f_max"]] = 0.0
+        f_m[f_m < FORCE_EPS * P[f"{name}_f_max"]] = 0.0
         out[name] = unit_cycle_from_params(name, dl_m, f_m, duration, P, leg=leg, strides=int(hs.size - 1),
                                            end_mismatch=mism)
     return out
 
 
 __all__ = [
-    "CLUTCH_UNITS", "KAPPA_MAX", "KAPPA_MIN", "SMOOTH_EPS", "SOLVED", "UnitCycle", "UnitResult",
+    "CLUTCH_UNITS", "FORCE_EPS", "KAPPA_MAX", "KAPPA_MIN", "SMOOTH_EPS", "SOLVED", "STARTS", "U_MAX", "UnitCycle",
+    "UnitResult",
     "cycles_from_simulation", "fv_smooth", "isometric_energy", "markdown", "power_smooth", "reoptimise_unit",
     "stiffness_table", "unit_cycle_from_params", "validate_cycle",
 ]
