@@ -35,7 +35,8 @@ class ParamSpec:
 _GEYER = "Geyer 2006 nms_model_MechInit.m (paper-numbers.md §2.1)"
 
 BODY_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("g", "m/s^2", "gravitational acceleration (acts along -y)", 9.81, 0.0, 30.0, _GEYER),
+    ParamSpec("g", "m/s^2", "gravitational acceleration (acts along -y)", 9.81, 1.0, 30.0,
+              _GEYER + "; bounds: below the Moon's 1.6 to above Jupiter's 24.8 (g = 0 has no weight, no gait)"),
     ParamSpec("m_hat", "kg", "mass of head-arms-trunk (HAT)", 53.5, 1.0, 300.0, _GEYER),
     ParamSpec("i_hat", "kg m^2", "HAT moment of inertia about its COM (z axis)", 3.0, 1e-4, 50.0, _GEYER),
     ParamSpec("c_hat", "m", "hip joint to HAT COM, along the trunk axis", 0.35, 0.0, 1.5, _GEYER),

@@ -280,7 +280,7 @@ def check_initial_state(x: np.ndarray, p: np.ndarray, cfg, equilibrium: bool = T
     bad = np.flatnonzero(~np.isfinite(x))
     if bad.size:
         return f"non-finite initial state {L.element_names[bad[0]]} = {x[bad[0]]}"
-    P = dict(zip(PARAM_NAMES, np.asarray(p, float).tolist()))
+    P = dict(zip(PARAM_NAMES, np.asarray(p, float)))  # NumPy floats: x / 0 is inf or nan, not an exception
     q = x[L["q"]]
     with np.errstate(all="ignore"):
         for leg in LEGS:

@@ -12,8 +12,12 @@ Winter (1991) for angles and GRF and with Dorschky et al. (2019) P01 for joint m
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +26,7 @@ from eom.params import standing_hip_height, total_mass
 from neuromech import analysis
 from neuromech.params import PARAM_INDEX, PARAM_NAMES
 from neuromech.reference_data import load_reference
-from neuromech.simulate import SimResult
+from neuromech.simulate import SimResult, Status
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
 MET_MODELS = {"krishnaswamy2011": ("state", "E_met_kr"), "umberger2003": ("output", "P_met_um"),
@@ -46,8 +50,12 @@ MIN_SWING = 0.15
 
 def gait_events(res: SimResult, min_swing: float = MIN_SWING,
                 load_bw: float = EVENT_LOAD_BW) -> dict[str, analysis.GaitEvents]:
-    """Heel strike, foot flat and toe off of each leg from the recorded GRFs."""
+    """Heel strike, foot flat and toe off of each leg from the recorded GRFs (none for a
+    record of fewer than two samples)."""
     thr = load_bw * _body_mass(res.p) * res.p[PARAM_INDEX["g"]]
+    if len(res.t) < 2:
+        empty = np.empty(0)
+        return {leg: analysis.GaitEvents(empty, empty, empty) for leg in ("r", "l")}
     return {leg: analysis.detect_events(res.t, res.y(f"grf_heel_y_{leg}"), res.y(f"grf_ball_y_{leg}"), thr,
                                         min_swing=min_swing)
             for leg in ("r", "l")}
@@ -78,35 +86,104 @@ def metabolic_energy(res: SimResult, model: str, i0: int, i1: int) -> float:
     return float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(res.t[i0:i1 + 1])))
 
 
+#: what a summary section may raise on a run too short or too broken to define it
+_UNDEFINED = (ValueError, ZeroDivisionError, FloatingPointError, IndexError, np.linalg.LinAlgError)
+
+
+def valid_part(res: SimResult) -> SimResult:
+    """The samples a summary may use: all but the failing last sample of a blown-up run (the
+    others passed every check); an infeasible start keeps its one sample."""
+    n = len(res.t)
+    if res.status == Status.BLEW_UP and n > 1:
+        return dataclasses.replace(res, t=res.t[:n - 1], X=res.X[:n - 1], Y=res.Y[:n - 1])
+    return res
+
+
 def summarize(res: SimResult) -> dict:
-    """The JSON-ready summary of one run (see module docstring)."""
-    mass = _body_mass(res.p)
-    g = float(res.p[PARAM_INDEX["g"]])
-    ev = gait_events(res)
-    hs_r, hs_l = ev["r"].heel_strike, ev["l"].heel_strike
-    x = res.x("x")
-    out: dict = {"time_walked_s": res.t_end, "fell": res.fell, "cause": res.cause,
-                 "distance_m": float(x[-1] - x[0]), "heel_strikes_right": len(hs_r), "heel_strikes_left": len(hs_l)}
+    """The JSON-ready summary of one run (see module docstring).
+
+    Never raises on a run :func:`neuromech.simulate.simulate` returned: what the run is too
+    short or too broken to define is ``None`` (JSON null, never NaN), and ``undefined`` says
+    why for each section that could not be computed.  A blown-up run is summarised over the
+    samples before the failing one (:func:`valid_part`); an infeasible start only by its
+    status and cause.
+    """
+    undefined: dict[str, str] = {}
+
+    def section(key, fn):
+        try:
+            with np.errstate(all="ignore"):
+                return fn()
+        except _UNDEFINED as e:
+            undefined[key] = f"{type(e).__name__}: {e}"
+            return None
+
+    out: dict = {"status": str(res.status), "time_walked_s": float(res.t_end), "fell": bool(res.fell),
+                 "cause": res.cause}
+    empty = dict(distance_m=None, heel_strikes_right=0, heel_strikes_left=0, speed_m_s=None, step_length_m=None,
+                 stride_time_s=None, stride_length_m=None, strides_analysed=0,
+                 cot_J_per_N_m=dict.fromkeys(MET_MODELS),
+                 cot_note="net muscle metabolic energy (no basal rate) / (body weight x distance)",
+                 R=None, energetics=None)
+    out.update(empty)
+    if res.status == Status.INFEASIBLE_START:
+        undefined["run"] = "infeasible start: nothing was simulated"
+        out["undefined"] = undefined
+        return _clean(out)
+    v = valid_part(res)
+    mass = _body_mass(v.p)
+    g = float(v.p[PARAM_INDEX["g"]])
+    x = v.x("x")
+    out["distance_m"] = float(x[-1] - x[0])
+    ev = section("gait_events", lambda: gait_events(v))
+    hs_r, hs_l = (np.empty(0), np.empty(0)) if ev is None else (ev["r"].heel_strike, ev["l"].heel_strike)
+    out.update(heel_strikes_right=len(hs_r), heel_strikes_left=len(hs_l))
     strides = hs_r[2:] if len(hs_r) >= 5 else hs_r
-    if len(strides) >= 2:
-        gs = analysis.gait_summary(res.t, x, strides, hs_l)
+    gs = section("gait", lambda: analysis.gait_summary(v.t, x, strides, hs_l)) if len(strides) >= 2 else None
+    if gs is not None:
         out.update(speed_m_s=gs.speed, step_length_m=gs.step_length, stride_time_s=gs.stride_time,
                    stride_length_m=gs.stride_length, strides_analysed=gs.n_strides)
-        i0, i1 = (int(np.searchsorted(res.t, s)) for s in (strides[0], strides[-1]))
+        i0, i1 = (int(np.searchsorted(v.t, s)) for s in (strides[0], strides[-1]))
+        i1 = min(i1, len(v.t) - 1)
         dist = float(x[i1] - x[i0])
     else:
-        out.update(speed_m_s=out["distance_m"] / res.t_end if res.t_end > 0 else math.nan,
-                   step_length_m=None, stride_time_s=None, stride_length_m=None, strides_analysed=0)
-        i0, i1, dist = 0, len(res.t) - 1, out["distance_m"]
+        span = float(v.t[-1] - v.t[0])
+        out["speed_m_s"] = out["distance_m"] / span if span > 0 else None
+        if span <= 0:
+            undefined["speed_m_s"] = "fewer than two samples"
+        i0, i1, dist = 0, len(v.t) - 1, out["distance_m"]
     cot = {}
     for name in MET_MODELS:
-        e = metabolic_energy(res, name, i0, i1)
-        cot[name] = e / (mass * g * dist) if dist > 0.1 else None
+        e = section(f"cot_{name}", lambda name=name: metabolic_energy(v, name, i0, i1))
+        ok = e is not None and math.isfinite(e) and math.isfinite(dist) and dist > 0.1 and mass * g > 0
+        cot[name] = e / (mass * g * dist) if ok else None
+    if not (math.isfinite(dist) and dist > 0.1):
+        undefined["cot_J_per_N_m"] = f"distance {dist:.3g} m analysed, at least 0.1 m needed"
     out["cot_J_per_N_m"] = cot
-    out["cot_note"] = "net muscle metabolic energy (no basal rate) / (body weight x distance)"
-    out["R"] = correlations(res, strides) if len(strides) >= 2 else None
-    out["energetics"] = energetics(res, strides) if len(strides) >= 2 else None
-    return out
+    if len(strides) >= 2:
+        out["R"] = section("R", lambda: correlations(v, strides))
+        out["energetics"] = section("energetics", lambda: energetics(v, strides))
+    else:
+        undefined["R"] = undefined["energetics"] = f"{len(strides)} right heel strikes analysed, at least 2 needed"
+    out["undefined"] = undefined
+    return _clean(out)
+
+
+def _clean(o):
+    """JSON-ready copy: numpy scalars and arrays as Python values, non-finite floats as None."""
+    if isinstance(o, dict):
+        return {str(k): _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in o]
+    if isinstance(o, (bool, np.bool_)):
+        return bool(o)
+    if isinstance(o, (int, np.integer)):
+        return int(o)
+    if isinstance(o, (float, np.floating)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, str):
+        return str(o)
+    return o
 
 
 def _unit_powers(res: SimResult) -> tuple[dict, dict, dict]:
@@ -172,8 +249,9 @@ def energetics(res: SimResult, strides: np.ndarray) -> dict:
     com_power = grf["x"] * res.y("com_vx") + grf["y"] * res.y("com_vy")
     c_pos, c_neg, _ = analysis.cycle_work(res.t, com_power, cycles)
     e_met = metabolic_energy(res, "umberger2003", i0, i1) / n
-    eff = analysis.efficiencies(e_met, joint_work_pos=w_pos, joint_work_neg=w_neg, ce_work_pos=work["FibPos_J"],
-                                com_work_pos=c_pos, com_work_neg=c_neg)
+    eff = (analysis.efficiencies(e_met, joint_work_pos=w_pos, joint_work_neg=w_neg, ce_work_pos=work["FibPos_J"],
+                                 com_work_pos=c_pos, com_work_neg=c_neg)
+           if math.isfinite(e_met) and e_met > 0 else None)  # undefined without metabolic energy
     ep, ek, eel = (analysis.cycle_mean_sd(res.t, res.y(n_), strides).mean
                    for n_ in ("E_potential", "E_kinetic", "E_elastic"))
     a = res.x("fsm_ankle_r")
@@ -209,32 +287,82 @@ def correlations(res: SimResult, strides: np.ndarray) -> dict[str, float]:
     return out
 
 
-def write_outputs(res: SimResult, out_dir: Path, participant=None) -> dict:
-    """Write ``timeseries.csv`` and ``summary.json`` into ``out_dir``; return the summary."""
+#: the files a run writes into its output folder
+OUTPUT_FILES = ("timeseries.csv", "summary.json", "run.png")
+
+
+def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = False) -> dict:
+    """Write ``timeseries.csv``, ``summary.json`` (and with ``plot`` ``run.png``) into
+    ``out_dir``; return the summary.
+
+    Atomic: the files are written into a temporary folder beside ``out_dir`` and moved in at
+    the end, so ``out_dir`` holds one complete run or nothing new.  A folder that holds only
+    a previous run's files is swapped for the new one; in a folder with other files the run's
+    files are replaced one by one (each atomically) and stale ones removed.
+    """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"{out_dir} exists and is not a folder")
+    parent = out_dir.absolute().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
+    try:
+        summary = _write_files(res, tmp, participant, plot)
+        _install(tmp, out_dir)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return summary
+
+
+def _write_files(res: SimResult, folder: Path, participant, plot: bool) -> dict:
     from neuromech.walker import output_layout, state_layout
 
     L, Y = state_layout(res.cfg), output_layout()
     keep = [k for k, n in enumerate(L.column_names()) if not n.startswith("buf_")]
     header = ["time [s]"] + [L.column_names()[k] for k in keep] + Y.column_names()
-    with (out_dir / "timeseries.csv").open("w", newline="") as fh:
+    with (folder / "timeseries.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         for i in range(len(res.t)):
             w.writerow([f"{res.t[i]:.6g}"] + [f"{v:.9g}" for v in res.X[i, keep]] + [f"{v:.9g}" for v in res.Y[i]])
     summary = summarize(res)
     if participant is not None:
-        summary["participant"] = {"name": participant.name, "body_mass_kg": participant.body_mass_kg,
-                                  "height_m": participant.height_m}
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
+        summary["participant"] = _clean({"name": participant.name, "body_mass_kg": participant.body_mass_kg,
+                                         "height_m": participant.height_m})
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
+    if plot:
+        plot_run(res, folder / "run.png")
     return summary
 
 
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(type(o).__name__)
+def _install(tmp: Path, out_dir: Path) -> None:
+    """Move the finished files of ``tmp`` into ``out_dir`` (see :func:`write_outputs`)."""
+    if out_dir.is_dir() and not any(out_dir.iterdir()):
+        try:
+            out_dir.rmdir()
+        except OSError:
+            pass
+    if not out_dir.exists():
+        os.rename(tmp, out_dir)
+        return
+    names = {p.name for p in out_dir.iterdir()}
+    if names <= set(OUTPUT_FILES) and all((out_dir / n).is_file() for n in names):
+        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.absolute().parent))
+        os.rename(out_dir, old / "run")
+        try:
+            os.rename(tmp, out_dir)
+        except OSError:
+            os.rename(old / "run", out_dir)
+            raise
+        finally:
+            shutil.rmtree(old, ignore_errors=True)
+        return
+    new = [p.name for p in tmp.iterdir()]
+    for n in new:
+        os.replace(tmp / n, out_dir / n)
+    for n in OUTPUT_FILES:
+        if n not in new and (out_dir / n).is_file():
+            (out_dir / n).unlink()
 
 
 def plot_run(res: SimResult, path: Path) -> Path:
@@ -246,6 +374,8 @@ def plot_run(res: SimResult, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     winter = load_reference("winter1991")
+    status = res.status
+    res = valid_part(res)
     fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
     for ax, joint, q in zip(axes, ("hip", "knee", "ankle"),
                             ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg")):
@@ -264,7 +394,7 @@ def plot_run(res: SimResult, path: Path) -> Path:
     axes[4].plot(res.t, np.degrees(res.x("pitch")))
     axes[4].set_ylabel("HAT pitch (deg)")
     axes[4].set_xlabel("time (s)")
-    title = f"walked {res.t_end:.2f} s" + (f", fell: {res.cause}" if res.fell else "")
+    title = f"walked {res.t_end:.2f} s" + ("" if status == Status.COMPLETED else f", {status}: {res.cause}")
     fig.suptitle(title)
     fig.tight_layout()
     path = Path(path)

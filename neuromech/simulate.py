@@ -322,17 +322,17 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
 def _refine(fns, p, checker: SampleChecker, x, t0: float, n_steps: int, dt: float, keep_last: bool = False):
     """Step from state ``x`` at ``t0`` one integration step at a time (at most ``n_steps``),
     checking each: ``(t, x, y, Violation)`` of the first failing step; with ``keep_last``
-    the last step's ``(t, x, y, None)`` if none fails; else None."""
+    the last step's ``(t, x, y, None)`` if none fails; else None.  Accumulator rates are taken
+    from ``x``, the last recorded sample, so the records show what the check saw."""
     step, outputs = fns["step"], fns["outputs"]
-    t_prev, x_prev = t0, x
+    xn = x
     for k in range(1, n_steps + 1):
-        xn = np.array(step(x_prev, p), float).ravel()
+        xn = np.array(step(xn, p), float).ravel()
         yn = np.array(outputs(xn, p), float).ravel()
         tk = t0 + k * dt
-        v = checker.first(np.array([tk]), xn[None], yn[None], t_prev=t_prev, x_prev=x_prev)
+        v = checker.first(np.array([tk]), xn[None], yn[None], t_prev=t0, x_prev=x)
         if v is not None:
             return tk, xn, yn, v
-        t_prev, x_prev = tk, xn
         if k == n_steps and keep_last:
             return tk, xn, yn, None
     return None
