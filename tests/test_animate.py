@@ -1,0 +1,79 @@
+"""Animation (neuromech.animate): stick geometry against eom, unit sides, a short GIF."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from neuromech import animate
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    from eom.participant import body_params, load_participant, participant_file
+    from neuromech.simulate import load_params, simulate
+
+    return simulate(load_params(None, body_params(load_participant(participant_file(1)))), 0.4)
+
+
+def test_stick_points_match_eom_contact_points(short_run):
+    from eom.body import load_body
+
+    q, qd = short_run.X[:, :9], short_run.X[:, 9:18]
+    pts = animate.stick_points(q, short_run.p)
+    cpos = np.array(load_body()["contact_points"].map(q.shape[0])(q.T, qd.T, short_run.p[:21])[0]).T
+    ours = np.column_stack([pts[k] for k in ("heel_r", "ball_r", "heel_l", "ball_l")])
+    np.testing.assert_allclose(ours, cpos, atol=1e-12)
+    np.testing.assert_allclose(pts["hip"], q[:, :2])
+
+
+def test_units_lie_on_the_side_they_act():
+    from eom.params import nominal_body_params
+
+    p = nominal_body_params()
+    pts = animate.stick_points(np.zeros((1, 9)) + np.array([0, 1.0, 0, 0, 0, 0, 0, 0, 0]), p)
+    paths = animate.unit_paths(pts, "r", p)
+    hip_x = 0.0
+    # the point beside the joint (second vertex): extensors of hip and ankle behind, knee extensor in front
+    assert paths["HE"][0, 1, 0] < hip_x < paths["HF"][0, 1, 0]
+    assert paths["KE"][0, 1, 0] > 0 > paths["KF"][0, 1, 0]
+    assert paths["APF"][0, 1, 0] < 0 < paths["AD"][0, 1, 0]
+    assert paths["KHP"][0, 1, 0] < 0 < paths["KHA"][0, 1, 0]
+    assert all(p_.shape[1] == 2 + len(u.spans) for u, p_ in zip(animate.mtu.UNITS, paths.values()))
+    for path in paths.values():                      # all above the floor at the standing pose
+        assert np.all(path[0, :, 1] > -0.1)
+
+
+def test_writes_a_gif_with_the_expected_frames(short_run, tmp_path):
+    from PIL import Image
+
+    out = animate.animate(short_run, tmp_path / "walk.gif", fps=20, speed=1.0)
+    d = animate.frame_data(short_run, fps=20, speed=1.0)
+    with Image.open(out) as im:
+        assert im.n_frames == d["t"].size == int(np.ceil(short_run.t.size / 10))
+        assert im.size[0] > 300 and im.size[1] > 200
+        im.seek(0)
+        first = np.asarray(im.convert("RGB"), float)
+        im.seek(im.n_frames - 1)
+        last = np.asarray(im.convert("RGB"), float)
+    assert np.abs(first - last).mean() > 0.1         # the figure moves
+    np.testing.assert_allclose(np.diff(d["t"]), 0.05)
+
+
+def test_output_formats(short_run, tmp_path):
+    from matplotlib import animation
+
+    with pytest.raises(ValueError):
+        animate.animate(short_run, tmp_path / "walk.avi")
+    if animation.writers.is_available("ffmpeg"):
+        out = animate.animate(short_run, tmp_path / "walk.mp4", fps=10)
+        assert out.stat().st_size > 1000
+    else:
+        with pytest.raises(RuntimeError, match="ffmpeg"):
+            animate.animate(short_run, tmp_path / "walk.mp4")
+
+
+def test_cli(tmp_path, capsys):
+    out = tmp_path / "c.gif"
+    assert animate.main(["--participant", "1", "--duration", "0.1", "--fps", "10", "--out", str(out)]) == 0
+    assert out.exists() and "wrote" in capsys.readouterr().out
