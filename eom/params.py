@@ -67,6 +67,53 @@ BODY_PARAM_NAMES: tuple[str, ...] = tuple(s.name for s in BODY_PARAMS)
 N_BODY_PARAMS = len(BODY_PARAMS)
 
 
+class FieldTypeError(TypeError, ValueError):
+    """A field of the wrong type (str, None, bool, complex, a container, ...); both a
+    TypeError and a ValueError, so callers catching either see it."""
+
+
+def _type_name(v: object) -> str:
+    return type(v).__name__
+
+
+def real_field(field: str, value: object) -> float:
+    """``value`` as a float; FieldTypeError naming ``field`` unless it is a real number
+    (Python or NumPy int/float; bool, str, None, complex and containers are refused).
+    Non-finite values are returned (bounds checks name them)."""
+    import numbers
+
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise FieldTypeError(f"{field} must be a real number, got {value!r} ({_type_name(value)})")
+    return float(value)
+
+
+def real_vector(p: object, names: tuple[str, ...], what: str = "parameter vector") -> np.ndarray:
+    """``p`` as a float vector of ``len(names)`` entries; FieldTypeError naming every entry of
+    the wrong type (or the whole vector if it is not a sequence), ValueError for a wrong shape."""
+    n = len(names)
+    if p is None or isinstance(p, (str, bytes, dict, set, frozenset)) or np.isscalar(p):
+        raise FieldTypeError(f"{what} must be a sequence of {n} real numbers, got {_type_name(p)}")
+    try:
+        a = np.asarray(p)
+    except (ValueError, TypeError) as e:
+        raise FieldTypeError(f"{what} must be a sequence of {n} real numbers: {e}") from None
+    if a.dtype.kind in "fiu":
+        if a.shape != (n,):
+            raise ValueError(f"{what} must have shape ({n},), got {a.shape}")
+        return a.astype(float)
+    if a.shape != (n,):
+        raise FieldTypeError(f"{what} must be {n} real numbers, got shape {a.shape} of {a.dtype}")
+    bad = []
+    for name, v in zip(names, a.tolist() if a.dtype.kind != "O" else list(a)):
+        try:
+            real_field(name, v)
+        except FieldTypeError:
+            bad.append(f"{name} = {v!r} ({_type_name(v)})")
+    if bad:
+        raise FieldTypeError(f"{what}: not real number(s): " + "; ".join(bad))
+    return a.astype(float)
+
+
 def nominal_body_params() -> np.ndarray:
     """The nominal parameter vector (80 kg, Geyer & Herr's segments), ordered as BODY_PARAMS."""
     return np.array([s.nominal for s in BODY_PARAMS], dtype=float)
@@ -78,6 +125,13 @@ def body_param_vector(values: dict[str, float]) -> np.ndarray:
     Raises ``ValueError`` naming the field for unknown or missing names, non-finite values
     and values outside ``[lower, upper]``.
     """
+    from collections.abc import Mapping
+
+    if not isinstance(values, Mapping):
+        raise FieldTypeError(f"body parameters must be a mapping of names to numbers, got {_type_name(values)}")
+    odd = [k for k in values if not isinstance(k, str)]
+    if odd:
+        raise FieldTypeError(f"body parameter names must be strings, got {odd!r}")
     unknown = sorted(set(values) - set(BODY_PARAM_NAMES))
     if unknown:
         raise ValueError(f"unknown body parameter(s) {unknown}; known: {list(BODY_PARAM_NAMES)}")
@@ -86,7 +140,7 @@ def body_param_vector(values: dict[str, float]) -> np.ndarray:
         raise ValueError(f"missing body parameter(s) {missing}")
     out = np.empty(N_BODY_PARAMS)
     for i, spec in enumerate(BODY_PARAMS):
-        v = float(values[spec.name])
+        v = real_field(f"body parameter {spec.name!r}", values[spec.name])
         if not np.isfinite(v) or not (spec.lower <= v <= spec.upper):
             raise ValueError(
                 f"body parameter {spec.name!r} = {v!r} {spec.unit} is outside the allowed range "

@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from eom.params import body_param_vector
+from eom.params import FieldTypeError, body_param_vector
 
 
 @dataclass(frozen=True)
@@ -126,8 +126,9 @@ TABLES: dict[str, TableSpec] = {
 def _number(field: str, value: object) -> float:
     """``value`` as a float inside ``LIMITS[field]``, else ValueError naming the field."""
     lo, hi, unit = LIMITS[field]
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{field} must be a number in [{lo}, {hi}] {unit}, got {value!r}")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise FieldTypeError(f"{field} must be a number in [{lo}, {hi}] {unit}, got {value!r} "
+                             f"({type(value).__name__})")
     v = float(value)
     if not (math.isfinite(v) and lo <= v <= hi):
         raise ValueError(f"{field} = {v!r} {unit} is outside the allowed range [{lo}, {hi}] {unit}")
@@ -152,7 +153,8 @@ class Participant:
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
-            raise ValueError(f"name must be a non-empty string, got {self.name!r}")
+            err = ValueError if isinstance(self.name, str) else FieldTypeError
+            raise err(f"name must be a non-empty string, got {self.name!r}")
         object.__setattr__(self, "body_mass_kg", _number("body_mass_kg", self.body_mass_kg))
         object.__setattr__(self, "height_m", _number("height_m", self.height_m))
         if self.leg_length_m is not None:
@@ -165,10 +167,12 @@ class Participant:
                     f"allowed range [{lo}, {hi}] of height_m ({lo * self.height_m:.3f}-"
                     f"{hi * self.height_m:.3f} m)")
             object.__setattr__(self, "leg_length_m", leg)
-        if self.sex is not None and self.sex not in SEXES:
-            raise ValueError(f"sex = {self.sex!r} is not allowed; allowed: {list(SEXES)} or omitted")
-        if self.table not in TABLES:
-            raise ValueError(f"table = {self.table!r} is not allowed; allowed: {list(TABLES)}")
+        if self.sex is not None and (not isinstance(self.sex, str) or self.sex not in SEXES):
+            err = ValueError if isinstance(self.sex, str) else FieldTypeError
+            raise err(f"sex = {self.sex!r} is not allowed; allowed: {list(SEXES)} or omitted")
+        if not isinstance(self.table, str) or self.table not in TABLES:
+            err = ValueError if isinstance(self.table, str) else FieldTypeError
+            raise err(f"table = {self.table!r} is not allowed; allowed: {list(TABLES)}")
 
 
 PARTICIPANT_KEYS: tuple[str, ...] = tuple(f.name for f in fields(Participant))

@@ -236,10 +236,12 @@ def nominal_params(body: np.ndarray | None = None) -> np.ndarray:
 
 
 def validate(p: np.ndarray) -> np.ndarray:
-    """Check shape, finiteness and bounds; raise ValueError naming every offending parameter."""
-    p = np.asarray(p, dtype=float)
-    if p.shape != (N_PARAMS,):
-        raise ValueError(f"parameter vector must have shape ({N_PARAMS},), got {p.shape}")
+    """Check type, shape, finiteness and bounds; raise ValueError naming every offending
+    parameter (a :class:`eom.params.FieldTypeError`, also a TypeError, for entries that are not
+    real numbers: str, None, bool, complex, containers)."""
+    from eom.params import real_vector
+
+    p = real_vector(p, PARAM_NAMES)
     bad = [f"{s.name} = {float(v)!r} {s.unit} (allowed [{s.lower}, {s.upper}])"
            for s, v in zip(ALL_PARAMS, p) if not (np.isfinite(v) and s.lower <= v <= s.upper)]
     if bad:
@@ -248,13 +250,28 @@ def validate(p: np.ndarray) -> np.ndarray:
 
 
 def with_values(p: np.ndarray, values: dict[str, float]) -> np.ndarray:
-    """Copy of ``p`` with named entries replaced; unknown names raise ValueError."""
+    """Copy of ``p`` with named entries replaced; unknown names and non-finite values raise
+    ValueError, values that are not real numbers (str, None, bool, complex, lists, dicts) a
+    :class:`eom.params.FieldTypeError` (a TypeError and a ValueError), each naming the field.
+    Bounds are checked by :func:`validate`."""
+    from collections.abc import Mapping
+
+    from eom.params import FieldTypeError, real_field, real_vector
+
+    if not isinstance(values, Mapping):
+        raise FieldTypeError(f"values must be a mapping of parameter names to numbers, got {type(values).__name__}")
+    odd = [k for k in values if not isinstance(k, str)]
+    if odd:
+        raise FieldTypeError(f"parameter names must be strings, got {odd!r}")
     unknown = sorted(set(values) - set(PARAM_INDEX))
     if unknown:
         raise ValueError(f"unknown parameter(s) {unknown}")
-    out = np.array(p, dtype=float, copy=True)
+    out = real_vector(p, PARAM_NAMES).copy()
     for k, v in values.items():
-        out[PARAM_INDEX[k]] = float(v)
+        x = real_field(f"parameter {k!r}", v)
+        if not math.isfinite(x):
+            raise ValueError(f"parameter {k!r} = {x!r} is not a finite number")
+        out[PARAM_INDEX[k]] = x
     return out
 
 
