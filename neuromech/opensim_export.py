@@ -145,6 +145,30 @@ def _coordinate(parent: ET.Element, name: str) -> None:
     _sub(c, "locked", "false")
 
 
+def _bone(body: ET.Element, seg: str, P: dict[str, float]) -> None:
+    """Display geometry (no mass): a cylinder along the segment (a box for the foot), on an
+    offset frame at its middle, so the model shows in the OpenSim GUI."""
+    kind = seg.split("_")[0]
+    if kind == "foot":
+        x0, x1 = P["heel_x"], P["ball_x"]
+        centre, shape = ((x0 + x1) / 2, P["heel_y"] / 2), ("Brick", {"half_lengths": _fmt((x1 - x0) / 2,
+                                                                                         -P["heel_y"] / 2, 0.03)})
+    else:
+        length = {"hat": P["l_hat"], "thigh": P["l_thigh"], "shank": P["l_shank"]}[kind]
+        radius = {"hat": 0.07, "thigh": 0.05, "shank": 0.04}[kind]
+        centre = (0.0, length / 2 if kind == "hat" else -length / 2)
+        shape = ("Cylinder", {"radius": repr(radius), "half_height": repr(length / 2)})
+    comps = _sub(body, "components")
+    f = _sub(comps, "PhysicalOffsetFrame", name=f"{seg}_geometry_frame")
+    _sub(f, "socket_parent", "..")
+    _sub(f, "translation", _fmt(*centre, 0.0))
+    _sub(f, "orientation", "0 0 0")
+    geo = _sub(_sub(f, "attached_geometry"), shape[0], name=f"{seg}_geometry")
+    _sub(geo, "socket_frame", "..")
+    for k, v in shape[1].items():
+        _sub(geo, k, v)
+
+
 def model_xml(P, name: str = "neuromech_planar7") -> ET.ElementTree:
     """The ``.osim`` document of the body with parameters ``P`` (see the module docstring)."""
     P = _params(P)
@@ -164,6 +188,7 @@ def model_xml(P, name: str = "neuromech_planar7") -> ET.ElementTree:
         _sub(b, "mass_center", _fmt(*g["com"], 0.0))
         # only Izz acts in the plane; Ixx = Iyy = Izz keeps the tensor physical
         _sub(b, "inertia", _fmt(g["izz"], g["izz"], g["izz"], 0.0, 0.0, 0.0))
+        _bone(b, seg, P)
     joints = _sub(_sub(model, "JointSet", name="jointset"), "objects")
     for seg in SEGMENTS:
         g = geo[seg]

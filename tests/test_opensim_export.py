@@ -144,6 +144,12 @@ def test_cli(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     _, _, data = _read_table(tmp_path / "c.mot")
     assert data.shape == (41, 10)
+    assert ox.main(["--participant", "1", "--duration", "0.05", "--out", str(tmp_path), "--name", "f",
+                    "--every-step"]) == 0
+    _, _, data = _read_table(tmp_path / "f.mot")
+    np.testing.assert_allclose(np.diff(data[:, 0]), 5e-4, atol=1e-12)     # every 0.5 ms step
+    _, _, grf = _read_table(tmp_path / "f_grf.sto")
+    assert grf.shape == (data.shape[0], 19)
 
 
 def test_replay_matches_segment_kinematics(opensim_available, sim, tmp_path):
