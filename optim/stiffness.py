@@ -483,21 +483,38 @@ def markdown(rows: Sequence[UnitResult]) -> str:
 # ----------------------------------------------------------------------------- extraction
 
 
-def cycles_from_simulation(res, *, leg: str = "r", n: int = 101, threshold: float = 20.0,
-                           min_swing: float = 0.05, units: Sequence[str] = CLUTCH_UNITS) -> dict[str, UnitCycle]:
+#: Gait events as in the reports (:mod:`neuromech.report`): a foot is loaded above this
+#: fraction of body weight, and an unloading shorter than ``MIN_SWING`` s is a bounce.
+EVENT_LOAD_BW, MIN_SWING = 0.05, 0.15
+
+
+def _body(P: Mapping[str, float]) -> tuple[float, float]:
+    from eom.params import total_mass
+
+    return float(total_mass(P)), float(P["g"])
+
+
+def cycles_from_simulation(res, *, leg: str = "r", n: int = 101, threshold: float | None = None,
+                           min_swing: float = MIN_SWING, units: Sequence[str] = CLUTCH_UNITS) -> dict[str, UnitCycle]:
     """Mean-cycle data of the clutch units of one leg from a :class:`neuromech.simulate.SimResult`.
 
     Strides are cut at the leg's heel strikes (:func:`neuromech.analysis.detect_events` on
-    ``grf_heel_y_<leg>``/``grf_ball_y_<leg>``, ``threshold`` N, bounces shorter than
-    ``min_swing`` s merged); every complete stride is used, however few (one is enough).  The
+    ``grf_heel_y_<leg>``/``grf_ball_y_<leg>``; ``threshold`` N, default :data:`EVENT_LOAD_BW`
+    body weights; unloadings shorter than ``min_swing`` s merged), on the record up to its
+    first non-finite sample; every complete stride is used, however few (one is enough).  The
     unit length change is :func:`neuromech.mtu.length_change` of the recorded joint angles,
     the force the recorded ``force_<unit>_<leg>``; both are averaged over strides on ``n``
     points (:func:`neuromech.analysis.cycle_mean_sd`), the duration is the mean stride time.
 
-    An unsteady walk does not close its mean cycle exactly; the end mismatch is removed by
-    subtracting a linear ramp (recorded in ``meta["end_mismatch"]``, with the number of
-    strides), and forces below :data:`FORCE_EPS` F_max after that are set to 0.  Raises ``ValueError`` if
-    there is no complete stride.
+    An unsteady walk does not close its mean cycle exactly: the length change's end mismatch
+    is removed by subtracting a linear ramp, the force's by giving both ends their mean (a
+    ramp would lift the zero force of the slack phase); both mismatches are recorded in
+    ``meta["end_mismatch"]``.  Forces below :data:`FORCE_EPS` F_max are set to 0.  ``meta`` also
+    holds ``strides``, ``stride_span`` (first and last heel strike, s), ``distance`` (hip travel
+    per stride, m), ``body_mass`` (kg), ``g`` and, when the record has the walker's accumulator
+    ``E_met_kr_<unit>_<leg>``, ``energy_walker_J``, the unit's isometric energy per stride as
+    the walker integrated it.
+    Raises ``ValueError`` if there is no complete stride.
     """
     from neuromech import mtu
     from neuromech.analysis import cycle_mean_sd, detect_events
@@ -505,30 +522,78 @@ def cycles_from_simulation(res, *, leg: str = "r", n: int = 101, threshold: floa
 
     if leg not in ("r", "l"):
         raise ValueError(f"leg: must be 'r' or 'l', got {leg!r}")
+    by_name = {u.name: u for u in mtu.CLUTCH}
+    for name in units:
+        if name not in by_name:
+            raise ValueError(f"units: {name!r} is not a clutch unit {CLUTCH_UNITS}")
+    P = dict(zip(PARAM_NAMES, np.asarray(res.p, float)))
+    mass, g = _body(P)
     t = np.asarray(res.t, float)
-    ev = detect_events(t, res.y(f"grf_heel_y_{leg}"), res.y(f"grf_ball_y_{leg}"), threshold, min_swing)
-    hs = np.asarray(ev.heel_strike, float)
+    sig = {"heel": res.y(f"grf_heel_y_{leg}"), "ball": res.y(f"grf_ball_y_{leg}"),
+           "hip": res.x(f"hip_{leg}"), "knee": res.x(f"knee_{leg}"), "ankle": res.x(f"ankle_{leg}")}
+    sig.update({name: res.y(f"force_{name}_{leg}") for name in units})
+    bad = ~np.all(np.isfinite(np.column_stack([np.asarray(v, float) for v in sig.values()])), axis=1)
+    m = int(np.argmax(bad)) if bad.any() else t.size
+    t = t[:m]
+    sig = {k: np.asarray(v, float)[:m] for k, v in sig.items()}
+    thr = EVENT_LOAD_BW * mass * g if threshold is None else float(threshold)
+    hs = np.asarray(detect_events(t, sig["heel"], sig["ball"], thr, min_swing).heel_strike, float) \
+        if t.size >= 2 else np.empty(0)
     if hs.size < 2:
         raise ValueError(f"simulation: fewer than two heel strikes of leg {leg!r} "
-                         f"({hs.size} in {t[-1]:.2f} s), so no complete stride")
-    P = dict(zip(PARAM_NAMES, np.asarray(res.p, float)))
-    angles = (res.x(f"hip_{leg}"), res.x(f"knee_{leg}"), res.x(f"ankle_{leg}"))
-    duration = float(np.mean(np.diff(hs)))
-    by_name = {u.name: u for u in mtu.CLUTCH}
+                         f"({hs.size} in {t[-1] if t.size else 0.0:.2f} s), so no complete stride")
+    strides = int(hs.size - 1)
+    duration = float((hs[-1] - hs[0]) / strides)
+    try:
+        x_hip = np.asarray(res.x("x"), float)[:m]
+        distance = float((np.interp(hs[-1], t, x_hip) - np.interp(hs[0], t, x_hip)) / strides)
+    except (ValueError, KeyError):
+        distance = None
+    angles = (sig["hip"], sig["knee"], sig["ankle"])
     ramp = np.linspace(0.0, 1.0, n)
     out = {}
     for name in units:
-        unit = by_name[name]
-        dl = np.asarray(mtu.length_change(unit, angles, P), float)
-        f = res.y(f"force_{name}_{leg}")
-        dl_m = cycle_mean_sd(t, dl, hs, n).mean
-        f_m = cycle_mean_sd(t, f, hs, n).mean
+        dl_m = cycle_mean_sd(t, np.asarray(mtu.length_change(by_name[name], angles, P), float), hs, n).mean
+        f_m = cycle_mean_sd(t, sig[name], hs, n).mean
         mism = {"length_change": float(dl_m[-1] - dl_m[0]), "force": float(f_m[-1] - f_m[0])}
         dl_m = dl_m - ramp * mism["length_change"]
-        f_m = f_m - ramp * mism["force"]
+        f_m[0] = f_m[-1] = 0.5 * (f_m[0] + f_m[-1])
         f_m[f_m < FORCE_EPS * P[f"{name}_f_max"]] = 0.0
-        out[name] = unit_cycle_from_params(name, dl_m, f_m, duration, P, leg=leg, strides=int(hs.size - 1),
-                                           end_mismatch=mism)
+        meta = dict(leg=leg, strides=strides, stride_span=(float(hs[0]), float(hs[-1])), end_mismatch=mism,
+                    distance=distance, body_mass=mass, g=g)
+        try:
+            acc = np.asarray(res.x(f"E_met_kr_{name}_{leg}"), float)[:m]
+            meta["energy_walker_J"] = float((np.interp(hs[-1], t, acc) - np.interp(hs[0], t, acc)) / strides)
+        except (ValueError, KeyError):
+            pass
+        out[name] = unit_cycle_from_params(name, dl_m, f_m, duration, P, **meta)
+    return out
+
+
+def walker_cot(res, cycles: Mapping[str, UnitCycle]) -> float | None:
+    """Net COT (J/(N m); Krishnaswamy, every unit of both legs, no basal rate) of the walker
+    over the strides :func:`cycles_from_simulation` used, from the record's ``E_met_kr_*``
+    accumulators; ``None`` if they or the distance are missing."""
+    meta = next(iter(cycles.values())).meta
+    names = [k for k in getattr(res, "x_names", []) if k.startswith("E_met_kr_")]
+    span, distance = meta.get("stride_span"), meta.get("distance")
+    if not names or span is None or not distance:
+        return None
+    t = np.asarray(res.t, float)
+    e = sum(np.interp(span[1], t, res.x(k)) - np.interp(span[0], t, res.x(k)) for k in names)
+    return float(e / (meta["body_mass"] * meta["g"] * distance * meta["strides"]))
+
+
+def table_from_simulation(res, *, leg: str = "r", n: int = 101, legs: int = 2, **solve_kw) -> dict:
+    """Table IV from a simulation record: :func:`cycles_from_simulation`, then
+    :func:`stiffness_table` with the walker's COT (:func:`walker_cot`) re-estimated.  Adds
+    ``strides``, ``stride_time`` and ``distance`` to the returned dict."""
+    cycles = cycles_from_simulation(res, leg=leg, n=n)
+    meta = next(iter(cycles.values())).meta
+    out = stiffness_table(cycles, cot_total=walker_cot(res, cycles), body_mass=meta["body_mass"],
+                          distance=meta["distance"], legs=legs, **solve_kw)
+    out.update(strides=meta["strides"], stride_time=next(iter(cycles.values())).duration,
+               distance=meta["distance"])
     return out
 
 
@@ -536,5 +601,5 @@ __all__ = [
     "CLUTCH_UNITS", "FORCE_EPS", "KAPPA_MAX", "KAPPA_MIN", "SMOOTH_EPS", "SOLVED", "STARTS", "U_MAX", "UnitCycle",
     "UnitResult",
     "cycles_from_simulation", "fv_smooth", "isometric_energy", "markdown", "power_smooth", "reoptimise_unit",
-    "stiffness_table", "unit_cycle_from_params", "validate_cycle",
+    "stiffness_table", "table_from_simulation", "unit_cycle_from_params", "validate_cycle", "walker_cot",
 ]

@@ -21,6 +21,7 @@ from optim.stiffness import (
     power_smooth,
     reoptimise_unit,
     stiffness_table,
+    table_from_simulation,
     unit_cycle_from_params,
 )
 
@@ -227,6 +228,7 @@ class _FakeResult:
 
     def __init__(self, t, p, xs, ys):
         self.t, self.p, self._x, self._y = t, p, xs, ys
+        self.x_names = list(xs)
 
     def x(self, name):
         return self._x[name]
@@ -254,7 +256,12 @@ def _fake_walk(n_strides=3, stride=1.1, dt=0.005):
         ys[f"grf_heel_y_{leg}"] = np.where(stance & (ph < 0.4), 400.0, 0.0)
         ys[f"grf_ball_y_{leg}"] = np.where(stance & (ph > 0.1), 400.0, 0.0)
         for k, u in enumerate(mtu.CLUTCH):
-            ys[f"force_{u.name}_{leg}"] = np.where(ph < 0.3, (200.0 + 50 * k) * np.sin(np.pi * ph / 0.3) ** 2, 0.0)
+            f = np.where(ph < 0.3, (200.0 + 50 * k) * np.sin(np.pi * ph / 0.3) ** 2, 0.0)
+            ys[f"force_{u.name}_{leg}"] = f
+            # the walker's accumulator: activation F/F_max, isometric, phi(0) = 0.07
+            p_met = 0.07 * P["clutch_v_max"] * P[f"{u.name}_l_opt"] * f
+            xs[f"E_met_kr_{u.name}_{leg}"] = np.r_[0.0, np.cumsum(0.5 * (p_met[1:] + p_met[:-1]) * dt)]
+    xs["x"] = 1.3 * t
     return _FakeResult(t, p, xs, ys), P, stride
 
 
@@ -276,6 +283,9 @@ def test_cycles_from_simulation_and_table():
     # be off by the whole 10 mm range of the signal
     assert np.allclose(ke.length_change, expect, atol=1e-3)
     assert ke.force.max() == pytest.approx(300.0, rel=5e-3)  # KE is the third clutch unit: 200 + 2 * 50 N
+    assert ke.meta["distance"] == pytest.approx(1.3 * ke.duration, rel=1e-9)
+    for c in cycles.values():  # our isometric energy is the walker's accumulated one
+        assert isometric_energy(c) == pytest.approx(c.meta["energy_walker_J"], rel=2e-2)
     tab = stiffness_table(cycles, cot_total=0.35, body_mass=80.0, distance=1.3)
     rows = tab["rows"]
     assert [r.unit for r in rows] == list(CLUTCH_UNITS)
@@ -286,6 +296,21 @@ def test_cycles_from_simulation_and_table():
     d_e = sum(r.energy_opt_J - r.energy_iso_J for r in rows)
     assert tab["cot_reestimated"] == pytest.approx(0.35 + 2 * d_e / (80.0 * 9.81 * 1.3))
     assert markdown(rows).count("\n") == len(rows) + 1
+
+
+def test_table_from_simulation_reestimates_the_walker_cot():
+    from eom.params import total_mass
+
+    res, P, _ = _fake_walk()
+    tab = table_from_simulation(res, n=N)
+    assert tab["strides"] == 3 and len(tab["rows"]) == 6
+    span = cycles_from_simulation(res)["KE"].meta["stride_span"]
+    e = sum(np.interp(span[1], res.t, v) - np.interp(span[0], res.t, v) for k, v in res._x.items()
+            if k.startswith("E_met_kr_"))
+    mg = total_mass(P) * P["g"]
+    assert tab["cot_total"] == pytest.approx(e / (mg * 1.3 * (span[1] - span[0])), rel=1e-6)
+    d_e = sum(r.energy_opt_J - r.energy_iso_J for r in tab["rows"])
+    assert tab["cot_reestimated"] == pytest.approx(tab["cot_total"] + 2 * d_e / (mg * tab["distance"]), rel=1e-9)
 
 
 def test_extraction_uses_a_single_stride_and_rejects_none():
