@@ -75,3 +75,12 @@ def test_figures_from_a_short_simulation(tmp_path):
         _png_ok(fn(cd, tmp_path / name))
     with pytest.raises(ValueError):
         figures.cycle_data(res, np.array([0.3]))
+    # the panels' R are the report's (eq. 14 on the same strides); the torques differ only by
+    # Dorschky's rounding of the N m/kg columns (the report uses the N m ones)
+    from neuromech.report import correlations
+
+    rep = correlations(res, strides)
+    for key in ("angle_hip", "angle_knee", "angle_ankle", "torque_hip", "torque_knee", "torque_ankle", "grf_x",
+                "grf_y"):
+        tol = 1e-3 if key.startswith("torque") else 1e-9
+        assert figures.correlation(key, cd[key]) == pytest.approx(rep[key], abs=tol), key
