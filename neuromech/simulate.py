@@ -244,7 +244,6 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
     L = state_layout(cfg)
     if x0 is not None:
         x0 = _check_x0(x0, L.size)
-    t_start = _time.monotonic()
     fns = load_walker(cfg, backend)
     names = dict(x_names=L.element_names, y_names=output_layout().element_names)
     ny = output_layout().size
@@ -268,6 +267,7 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
         return SimResult(t=np.zeros(1), X=x[None].copy(), Y=y[None].copy(), status=Status.INFEASIBLE_START,
                          cause=why, t_end=0.0, cfg=cfg, p=p, **names)
 
+    t_start = _time.monotonic()  # the wall-clock limit counts the simulation, not the build
     rec = cfg.record_dt
     n_total = int(math.floor(duration / rec + 1e-9))  # samples on the grid inside the duration
     ts, Xs, Ys = [np.zeros(1)], [x[None]], [y[None]]
@@ -275,6 +275,10 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
     t_prev = 0.0
     with np.errstate(all="ignore"):
         while done < n_total:
+            if timeout is not None and _time.monotonic() - t_start > timeout:
+                status, cause = Status.TIMED_OUT, (f"wall-clock limit of {timeout:g} s reached after "
+                                                   f"{t_prev:.3f} s of simulated time")
+                break
             Xc, Yc = fns["chunk"](x, p)
             m = min(cfg.n_record, n_total - done)
             Xc, Yc = np.array(Xc).T[:m], np.array(Yc).T[:m]
@@ -297,10 +301,6 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
             Xs.append(Xc)
             Ys.append(Yc)
             x, t_prev, done = Xc[-1], tc[-1], done + m
-            if timeout is not None and done < n_total and _time.monotonic() - t_start > timeout:
-                status, cause = Status.TIMED_OUT, (f"wall-clock limit of {timeout:g} s reached after "
-                                                   f"{t_prev:.3f} s of simulated time")
-                break
         else:
             # steps between the last sample on the grid and the duration
             k = int(math.floor((duration - t_prev) / cfg.dt + 1e-6))
@@ -466,8 +466,12 @@ def _check_inputs(args):
                 raise ValueError(f"{src}: is not a file (a TOML file with a [participant] table is expected)")
         else:
             path = participant_file(src)
-        part = load_participant(path)
-        body = body_params(part)
+        try:
+            part = load_participant(path)
+            body = body_params(part)
+        except (ValueError, OSError) as e:
+            msg = str(e)
+            raise ValueError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
     except (ValueError, FileNotFoundError, OSError) as e:
         raise UsageError(f"--participant: {e}") from None
     try:
