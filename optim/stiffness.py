@@ -53,11 +53,11 @@ which is what the walker integrates for a clutch unit (activation F/F_max at zer
 velocity and l_opt; :meth:`neuromech.walker._Terms.metabolic_powers`).  ``E / E_iso`` is the
 ratio of the unit's COT contribution (both share the denominator m g d).
 
-Engagement and release happen between samples: in the interval where the unit releases
-(one end loaded, the other slack) the discretised fibre may lengthen while it carries the
-mean of the two end forces, which is cheap.  The effect is of the order of that interval's
-share of the force integral (0.1 % of the energy for a 2500 N bump on 100 intervals whose
-last loaded sample is 20 N; the closed-form test bounds it); finer cycles shrink it.
+Engagement and release happen between samples.  At the slack sample next to a loaded one the
+tendon is taken to be exactly at rest length (stretch 0, force 0), so the fibre velocity of the
+interval in which the unit engages or releases follows from the data; left free (only slack,
+stretch <= 0), the fibre could lengthen there at the cheapest speed while carrying the
+interval's mean force, an artefact of the sampling.
 
 The tendon rest length
 ~~~~~~~~~~~~~~~~~~~~~~
@@ -374,7 +374,9 @@ def reoptimise_unit(cycle: UnitCycle, *, fix_k: bool = False, starts: Sequence[f
     k_lo, k_hi = (1.0, 1.0) if fix_k else (KAPPA_MIN, KAPPA_MAX)
     lbx = np.concatenate([[k_lo, -inf], np.full(n, muscle.L_NORM_MIN), np.zeros(n)])
     ubx = np.concatenate([[k_hi, inf], np.full(n, muscle.L_NORM_MAX), np.where(loaded_int, 1.0, 0.0)])
-    lbg = np.concatenate([np.where(loaded, 0.0, -inf), np.where(loaded_int, 0.0, -inf), np.full(n, -1.0)])
+    # the tendon is at rest length (stretch 0) at the slack samples next to a loaded one
+    taut = loaded | np.roll(loaded, 1) | np.roll(loaded, -1)
+    lbg = np.concatenate([np.where(taut, 0.0, -inf), np.where(loaded_int, 0.0, -inf), np.full(n, -1.0)])
     ubg = np.concatenate([np.zeros(n), np.where(loaded_int, 0.0, inf), np.full(n, U_MAX)])
     pval = np.concatenate([dl, f, [hv, kref]])
     curves = _exact_curves().map(n)
@@ -597,9 +599,81 @@ def table_from_simulation(res, *, leg: str = "r", n: int = 101, legs: int = 2, *
     return out
 
 
+# ----------------------------------------------------------------------------- command line
+
+
+def write_table(tab: dict, out_dir) -> list:
+    """Write ``stiffness_table.csv`` (one row per unit, scalar fields), ``.md`` and ``.json``
+    (rows with their Ipopt starts, and the COT) into ``out_dir``; returns the paths."""
+    import csv
+    import json
+    from pathlib import Path
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = tab["rows"]
+    recs = [r.row() for r in rows]
+    with open(out / "stiffness_table.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(recs[0]))
+        w.writeheader()
+        w.writerows({k: ("" if v is None else v) for k, v in rec.items()} for rec in recs)
+    extra = {k: v for k, v in tab.items() if k != "rows"}
+    (out / "stiffness_table.md").write_text(markdown(rows) + "\n\n" + "\n".join(
+        f"- {k}: {v}" for k, v in extra.items()) + "\n")
+    doc = dict(extra, rows=[dict(r.row(), starts=r.starts) for r in rows])
+    (out / "stiffness_table.json").write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    return [out / f"stiffness_table.{e}" for e in ("csv", "md", "json")]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m optim.stiffness --participant 1 [--params FILE] [--duration 20] [--out DIR]``:
+    simulate, extract the mean cycle of one leg's clutch units, re-optimise each, print the
+    table (and write it with ``--out``).  Exit status 2 on bad inputs or no complete stride."""
+    import argparse
+    import sys
+
+    ap = argparse.ArgumentParser(prog="python -m optim.stiffness", description=main.__doc__)
+    ap.add_argument("--participant", default="1", help="shipped participant number/name or a TOML file")
+    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
+    ap.add_argument("--leg", default="r", choices=("r", "l"))
+    ap.add_argument("--n", type=int, default=101, help="samples per mean cycle (0..100 %%)")
+    ap.add_argument("--out", default=None, help="folder for stiffness_table.{csv,md,json}")
+    ap.add_argument("--verbose", action="store_true", help="print Ipopt's log")
+    args = ap.parse_args(argv)
+    from pathlib import Path
+
+    from eom.participant import body_params, load_participant, participant_file
+    from neuromech.simulate import load_params, simulate
+
+    try:
+        src = args.participant
+        path = Path(src) if (src.endswith(".toml") or Path(src).exists()) else participant_file(src)
+        p = load_params(args.params, body_params(load_participant(path)))
+        if args.n < 5:
+            raise ValueError(f"--n: need at least 5 samples, got {args.n}")
+        res = simulate(p, args.duration)
+        tab = table_from_simulation(res, leg=args.leg, n=args.n, verbose=args.verbose)
+    except (ValueError, FileNotFoundError, OSError) as e:
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
+    print(markdown(tab["rows"]))
+    print(f"strides {tab['strides']}, stride time {tab['stride_time']:.3f} s, distance/stride {tab['distance']:.3f} m, "
+          f"COT {tab['cot_total']} -> re-estimated {tab['cot_reestimated']}")
+    if args.out:
+        for f in write_table(tab, args.out):
+            print(f"wrote {f}")
+    return 0
+
+
 __all__ = [
     "CLUTCH_UNITS", "FORCE_EPS", "KAPPA_MAX", "KAPPA_MIN", "SMOOTH_EPS", "SOLVED", "STARTS", "U_MAX", "UnitCycle",
     "UnitResult",
     "cycles_from_simulation", "fv_smooth", "isometric_energy", "markdown", "power_smooth", "reoptimise_unit",
     "stiffness_table", "table_from_simulation", "unit_cycle_from_params", "validate_cycle", "walker_cot",
+    "write_table",
 ]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

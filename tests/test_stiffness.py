@@ -59,15 +59,15 @@ def test_spring_force_with_given_stiffness_is_isometric_at_l_opt():
     assert r.stiffness_ratio == pytest.approx(1.0, abs=1e-12)
     n = N - 1
     f = cy.force[:-1]
-    inner = (f > 0) & (np.roll(f, 1) > 0)  # intervals with both ends loaded
-    assert np.max(np.abs(r.fibre_velocity[inner])) / (VMAX * LOPT) < 1e-6
-    assert np.allclose(r.fibre_length[f > 0], LOPT, rtol=1e-3)  # f_L is flat to third order at l_opt
+    inter = (f + np.roll(f, 1)) > 0  # loaded intervals, incl. those of engagement and release
+    assert np.max(np.abs(r.fibre_velocity[inter])) / (VMAX * LOPT) < 1e-9
+    assert r.max_speed_norm < 1e-9
+    assert np.allclose(r.fibre_length[f > 0], LOPT, rtol=1e-4)  # f_L is flat to third order at l_opt
     fmid = 0.5 * (f + np.roll(f, 1))
-    assert np.allclose(r.activation[inner], fmid[inner] / FMAX, rtol=1e-3)
-    # the exact-curve energy is the isometric one, up to the interval in which the unit releases
-    # (its end force is 20 N of 2500 N; the fibre may move in it, see the module doc)
-    assert r.energy_exact_J == pytest.approx(r.energy_iso_J, rel=2e-3)
-    assert r.energy_exact_J <= r.energy_iso_J * (1 + 1e-9)
+    assert np.allclose(r.activation[inter], fmid[inter] / FMAX / (1 + 6.7 * SMOOTH_EPS), rtol=1e-4)
+    assert r.energy_exact_J == pytest.approx(r.energy_iso_J, rel=1e-9)
+    # smoothing raises f_V(0) by (19.4 - 6) eps / 2, so the smoothed energy is that much lower
+    assert r.smoothing_change == pytest.approx((19.4 - 6.0) * SMOOTH_EPS / 2, rel=0.02)
     assert r.energy_iso_J == pytest.approx(0.07 * VMAX * LOPT * T / n * f.sum(), rel=1e-12)
 
 
