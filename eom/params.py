@@ -89,29 +89,34 @@ def real_field(field: str, value: object) -> float:
 
 def real_vector(p: object, names: tuple[str, ...], what: str = "parameter vector") -> np.ndarray:
     """``p`` as a float vector of ``len(names)`` entries; FieldTypeError naming every entry of
-    the wrong type (or the whole vector if it is not a sequence), ValueError for a wrong shape."""
+    the wrong type (or the whole vector if it is not a sequence), ValueError for a wrong shape.
+    NumPy arrays of a real dtype pass at once; other sequences are checked entry by entry."""
     n = len(names)
     if p is None or isinstance(p, (str, bytes, dict, set, frozenset)) or np.isscalar(p):
         raise FieldTypeError(f"{what} must be a sequence of {n} real numbers, got {_type_name(p)}")
+    if isinstance(p, np.ndarray) and p.dtype.kind in "fiu":
+        if p.shape != (n,):
+            raise ValueError(f"{what} must have shape ({n},), got {p.shape}")
+        return p.astype(float)
+    if isinstance(p, np.ndarray) and p.ndim != 1:
+        raise FieldTypeError(f"{what} must be {n} real numbers, got shape {p.shape} of {p.dtype}")
     try:
-        a = np.asarray(p)
-    except (ValueError, TypeError) as e:
-        raise FieldTypeError(f"{what} must be a sequence of {n} real numbers: {e}") from None
-    if a.dtype.kind in "fiu":
-        if a.shape != (n,):
-            raise ValueError(f"{what} must have shape ({n},), got {a.shape}")
-        return a.astype(float)
-    if a.shape != (n,):
-        raise FieldTypeError(f"{what} must be {n} real numbers, got shape {a.shape} of {a.dtype}")
+        items = list(p)
+    except TypeError:
+        raise FieldTypeError(f"{what} must be a sequence of {n} real numbers, got {_type_name(p)}") from None
     bad = []
-    for name, v in zip(names, a.tolist() if a.dtype.kind != "O" else list(a)):
+    for name, v in zip(names, items):
         try:
             real_field(name, v)
         except FieldTypeError:
             bad.append(f"{name} = {v!r} ({_type_name(v)})")
     if bad:
         raise FieldTypeError(f"{what}: not real number(s): " + "; ".join(bad))
-    return a.astype(float)
+    if len(items) != n:
+        a = np.asarray(p) if all(np.isscalar(v) for v in items) else None
+        shape = a.shape if a is not None else (len(items), "...")
+        raise ValueError(f"{what} must have shape ({n},), got {shape}")
+    return np.array(items, dtype=float)
 
 
 def nominal_body_params() -> np.ndarray:

@@ -390,7 +390,13 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, no usage block
+    def error(self, message):  # one line naming the argument and what is allowed, no usage block
+        import re
+
+        m = re.search(r"argument (--[\w-]+)", message)
+        for a in self._actions if m else ():
+            if m.group(1) in a.option_strings and a.help:
+                message += f" ({m.group(1)}: {a.help}; write {m.group(1)}=VALUE for a value starting with '-')"
         raise UsageError(message)
 
 
