@@ -81,7 +81,9 @@ def metrics_from_result(res, duration: float) -> Metrics:
     """:class:`Metrics` of a finished :class:`neuromech.simulate.SimResult`."""
     from neuromech import report
 
-    status = getattr(res, "status", "fell" if res.fell else "completed")
+    status = str(getattr(res, "status", "fell" if res.fell else "completed"))
+    if status == "infeasible_start":
+        return Metrics.failed(status, str(res.cause), duration)
     s = report.summarize(res)
     r_all = s.get("R") or {}
     r = {j: _num(r_all.get(f"angle_{j}")) for j in JOINTS}
@@ -92,14 +94,18 @@ def metrics_from_result(res, duration: float) -> Metrics:
                    cot=cot, r=r, r_mean=r_mean, strides=int(s.get("strides_analysed") or 0))
 
 
-def evaluate(p: np.ndarray, duration: float = 20.0, cfg=None) -> Metrics:
+def evaluate(p: np.ndarray, duration: float = 20.0, cfg=None, timeout: float | None = None) -> Metrics:
     """Simulate ``duration`` s with the full parameter vector ``p`` (``neuromech.params``
     order) under ``cfg`` (a :class:`neuromech.walker.SimConfig`, default the default step) and
-    measure it.  Never raises for a bad parameter set: a failure is an "error" status."""
+    measure it.  ``timeout``: the simulator's own wall-clock limit (s, checked between chunks;
+    the result is then "timed_out" with what was simulated; machine-dependent, so the search
+    leaves it off and relies on the backends' kill timeout for hung runs).  Never raises for a
+    bad parameter set: a failure is an "error" status."""
     from neuromech.simulate import simulate
 
     try:
-        res = simulate(np.asarray(p, float), duration, cfg)
+        kw = {} if timeout is None else {"timeout": timeout}
+        res = simulate(np.asarray(p, float), duration, cfg, **kw)
         return metrics_from_result(res, duration)
     except Exception as exc:  # a failed evaluation is a result, not a crash of the search
         return Metrics.failed("error", f"{type(exc).__name__}: {exc}", duration)

@@ -65,6 +65,7 @@ class StoreRunner:
         self.generation = 0
         self.last: list[dict] = []
         self.reused = 0
+        self.map_s = self.store_s = 0.0
 
     def __call__(self, f, X) -> list[dict]:
         g = self.generation
@@ -73,12 +74,18 @@ class StoreRunner:
         self.reused = sum(r is not None for r in recs)
         todo = [i for i, r in enumerate(recs) if r is None]
 
+        self.store_s = 0.0
+
         def on_result(j: int, rec: dict) -> None:
+            t0 = time.perf_counter()
             i = todo[j]
             self.store.add_evaluation(g, i, X[i], self.names, self.decode(X[i]), rec, self.session)
+            self.store_s += time.perf_counter() - t0
 
+        t0 = time.perf_counter()
         for j, rec in enumerate(self.backend.map([X[i] for i in todo], on_result)):
             recs[todo[j]] = rec
+        self.map_s = time.perf_counter() - t0
         self.last = recs  # type: ignore[assignment]
         return [{"F": r["F"], "G": r["G"]} for r in recs]  # type: ignore[index]
 
@@ -226,9 +233,10 @@ def _loop(cfg: RunConfig, algorithm, problem, runner: StoreRunner, store: Store,
         t0 = time.perf_counter()
         g = state["generation"] + 1
         runner.generation = g
+        runner.map_s = runner.store_s = 0.0
         pop = algorithm.infill()
         algorithm.evaluator.eval(problem, pop, algorithm=algorithm)
-        t_eval = time.perf_counter() - t0
+        t_eval = runner.map_s - runner.store_s  # the backend's time (store writes happen inside map)
         algorithm.advance(infills=pop)
         front, best_cv = _front(algorithm.pop)
         if g == 1:
@@ -248,8 +256,10 @@ def _loop(cfg: RunConfig, algorithm, problem, runner: StoreRunner, store: Store,
         _, _, best_cot, best_r = _archive_stats(store)
         summary = {"n_eval": len(pop), "n_total": state["n_eval"], "walkers": walkers, "in_band": band,
                    "best_cot": best_cot, "best_r": best_r, "front_size": len(front), "stall": state["stall"],
-                   "elapsed_s": state["elapsed_s"]}
-        store.checkpoint(g, _pickle_algorithm(algorithm), _rng_state(algorithm), state, summary)
+                   "elapsed_s": state["elapsed_s"], "eval_s": t_eval, "store_s": runner.store_s}
+        blob = _pickle_algorithm(algorithm)
+        summary["optimiser_s"] = time.perf_counter() - t0 - runner.map_s  # ask, tell, stop rule, checkpoint
+        store.checkpoint(g, blob, _rng_state(algorithm), state, summary)
         rate = (len(pop) - runner.reused) / t_eval if t_eval > 0 else float("nan")
         gens_left = cfg.budget.stall_generations - state["stall"]
         if cfg.budget.generations is not None:

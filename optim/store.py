@@ -8,12 +8,16 @@ Tables
                  the 28 optimised ones by name), objectives f1 (eq. 12) and f2 (eq. 14),
                  constraint g, status, cause, time walked, distance, steps, speed, COT per
                  metabolic model, R per joint and mean R, wall time (s), attempts, session.
-``generations``  one row per finished generation: counts, best values, stall counter, elapsed.
+``generations``  one row per finished generation: counts, best values, stall counter, elapsed
+                 time, and its split: evaluation (backend), store writes, optimiser (pymoo's
+                 selection and variation, stop rule, checkpoint).
 ``checkpoints``  after every generation: the pickled pymoo algorithm (population, state and its
                  ``numpy.random.Generator``), the RNG state as JSON (readable), the stop-rule state.
 
-The database runs in WAL mode with ``synchronous=FULL``: a process killed at any moment (even
-SIGKILL) leaves every committed row intact, and a reader may open the file while a run writes.
+The database runs in WAL mode with ``synchronous=NORMAL``: every row is committed as it is
+written, so a process killed at any moment (even SIGKILL) leaves every committed row intact
+(a power cut may lose the last commits, never corrupt the file), and a reader may open the file
+while a run writes.
 A generation's checkpoint and its ``generations`` row are committed in one transaction.
 """
 
@@ -51,7 +55,8 @@ CREATE INDEX IF NOT EXISTS evaluations_hash ON evaluations (x_hash);
 CREATE TABLE IF NOT EXISTS generations (
     generation INTEGER PRIMARY KEY,
     n_eval INTEGER, n_total INTEGER, walkers INTEGER, in_band INTEGER,
-    best_cot REAL, best_r REAL, front_size INTEGER, stall INTEGER, elapsed_s REAL, finished REAL
+    best_cot REAL, best_r REAL, front_size INTEGER, stall INTEGER, elapsed_s REAL,
+    eval_s REAL, store_s REAL, optimiser_s REAL, finished REAL
 );
 CREATE TABLE IF NOT EXISTS checkpoints (
     generation INTEGER PRIMARY KEY, algorithm BLOB NOT NULL, rng_state TEXT, state TEXT, created REAL
@@ -80,7 +85,7 @@ class Store:
         self.path = path
         self.db = sqlite3.connect(str(path), timeout=60, isolation_level=None)
         self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=FULL")
+        self.db.execute("PRAGMA synchronous=NORMAL")
         self.db.executescript(_SCHEMA)
         self.db.row_factory = sqlite3.Row
 
@@ -128,7 +133,7 @@ class Store:
     def checkpoint(self, generation: int, algorithm_blob: bytes, rng_state: dict, state: dict, summary: dict) -> None:
         """The generation's checkpoint and summary row, in one transaction."""
         cols = ("generation", "n_eval", "n_total", "walkers", "in_band", "best_cot", "best_r", "front_size", "stall",
-                "elapsed_s", "finished")
+                "elapsed_s", "eval_s", "store_s", "optimiser_s", "finished")
         vals = (generation, *(summary.get(c) for c in cols[1:-1]), time.time())
         self.db.execute("BEGIN IMMEDIATE")
         try:

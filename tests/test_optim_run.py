@@ -260,3 +260,30 @@ def test_results_pick_the_papers_optimum(reference: Path, tmp_path: Path) -> Non
     assert simulate_main(["--participant", "WBDS01", "--params", str(res / "optimum.json"), "--duration", "0.2",
                           "--out", str(tmp_path / "sim")]) in (None, 0)
     assert (tmp_path / "sim" / "summary.json").is_file()
+
+
+def test_seeded_start_and_fixed_params(tmp_path: Path) -> None:
+    """start = [files]: the first generation begins with those parameter sets (the rest random);
+    params = file: fixed non-optimised values reach every evaluation."""
+    from neuromech.params import PARAM_INDEX
+    from optim.problem import Context, ProblemSpec
+
+    seed_file = tmp_path / "seed.json"
+    seed_file.write_text(json.dumps({"APF_k": 250000.0, "hat_Kp": 2.5, "knee_ref": 0.5}))
+    fixed_file = tmp_path / "fixed.json"
+    fixed_file.write_text(json.dumps({"ankle_Kd": 0.7}))
+    cfg = load_config(_config(tmp_path, start=["seed.json"], params="fixed.json", budget={"generations": 1}))
+    run(cfg, out=open(os.devnull, "w"))
+    store = Store(cfg.out)
+    try:
+        rows = store.evaluations("generation = 1")
+        first = json.loads(rows[0]["params"])
+        assert first["APF_k"] == pytest.approx(250000.0) and first["hat_Kp"] == pytest.approx(2.5)
+        assert first["knee_ref"] == pytest.approx(0.5)
+        assert len({r["x_hash"] for r in rows}) == 6
+        spec = store.get("spec")
+        assert spec["fixed"] == [["ankle_Kd", 0.7]]
+    finally:
+        store.close()
+    ctx = Context(ProblemSpec(participant="WBDS01", fixed=(("ankle_Kd", 0.7),)))
+    assert ctx.base[PARAM_INDEX["ankle_Kd"]] == 0.7
