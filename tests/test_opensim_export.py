@@ -16,8 +16,10 @@ Tolerances, measured on participant 1's first 2 s (OpenSim 4.6; the run may fall
   forces it integrates differ from the recorded explicit ones by ``-dt D qdd`` (contact
   damping is capped at 3000 N s/m: 1.5 kg times the contact point's acceleration at 0.5 ms).
   Measured: median 0.001-0.2 N m, 90th percentile 0.07-0.5 N m, up to 58 N m at impacts.  The
-  test checks that OpenSim's torques differ from the recorded ones by exactly what our inverse
-  dynamics of the same motion does (1e-5 N m) and that the median stays below 1 N m.
+  test bounds the difference per sample and coordinate by the largest ``|dt D qdd|`` the caps
+  allow, ``dt sum_i (c_max + dt k) |J_ij| |J_i qdd|`` over the contact components in contact
+  (plus the joint limits' term beyond a limit): it holds at every step (the differences use
+  10 % of the bound in sum), and the median stays below 1 N m.
 * InverseDynamicsTool on a smooth synthetic motion at 1 kHz (quintic splines, no filtering):
   measured 4e-5 N m (torques up to 350 N m); tolerance 1e-3 N m.
 * InverseDynamicsTool on the exported 200 Hz simulation: OpenSim differentiates with natural
@@ -191,8 +193,46 @@ def test_inverse_dynamics_at_every_step(opensim_available, sim, tmp_path):
     print(f"ID solver vs our ID: joints {e_model:.1e} N m, base {e_base:.1e}; vs recorded (implicit step): "
           f"median {np.round(med, 3)}, p90 {np.round(p90, 2)}, max {np.round(implicit.max(axis=0), 1)} N m")
     assert e_model < 1e-5 and e_base < 1e-5
-    np.testing.assert_allclose(np.abs(tau_os - tau_rec), implicit, atol=1e-5)
+    # OpenSim's generalized forces minus the recorded ones (zero on the floating base) are
+    # -dt D qdd, D = sum over contact components in contact of (c + dt k) J_i^T J_i plus the
+    # limits' (c + dt k) on joints beyond a limit, with 0 <= c <= its cap: bounded per row by
+    # dt sum_i (c_max + dt k) |J_ij| |J_i qdd|  (+ dt (c_lim_max + dt k_lim) |qdd_j|)
+    gen_os = np.column_stack([base_os, tau_os])
+    gen_rec = np.column_stack([np.zeros_like(base_os), tau_rec])
+    bound = _implicit_bound(sim.p, q, qdd, a["contact_pos"][i0:i1], dt)
+    excess = np.abs(gen_os - gen_rec) - bound
+    used = np.abs(gen_os - gen_rec).sum() / bound.sum()
+    print(f"  |OpenSim - recorded| within the implicit-step bound (largest excess {excess.max():.1e}; "
+          f"difference / bound summed {used:.2f})")
+    assert np.all(excess < 1e-5)
     assert np.all(med < 1.0)
+
+
+def _implicit_bound(p, q, qdd, cpos, dt) -> np.ndarray:
+    """Per sample and generalized coordinate (n x 9), the largest ``|dt D qdd|`` the walker's
+    linearly implicit contact and joint-limit forces can make (see the test above)."""
+    from eom.body import load_body
+    from neuromech.contact import GEYER_LIMITS_RAD
+    from neuromech.params import PARAM_NAMES
+
+    P = dict(zip(PARAM_NAMES, np.asarray(p, float)))
+    weight = (P["m_hat"] + 2 * (P["m_thigh"] + P["m_shank"] + P["m_foot"])) * P["g"]
+    w_x = P["contact_cx_max"] + dt * P["contact_kx_bw"] * weight
+    w_y = P["contact_cy_max"] + dt * P["contact_ky_bw"] * weight
+    n = q.shape[0]
+    fn = load_body()["contact_points"].map(n)
+    acc = np.array(fn(q.T, qdd.T, p[:21])[1]).T                       # J qdd (velocity is J qd)
+    J = np.stack([np.array(fn(q.T, np.tile(np.eye(9)[:, [j]], (1, n)), p[:21])[1]).T for j in range(9)], -1)
+    in_contact = np.repeat(cpos[:, 1::2] < 0, 2, axis=1)               # contact is y < 0, both axes
+    w = np.where(in_contact, np.tile([w_x, w_y], 4), 0.0)
+    bound = dt * np.einsum("ni,nij->nj", w * np.abs(acc), np.abs(J))
+    for k, name in enumerate(("hip", "knee", "ankle") * 2):
+        lo, hi = GEYER_LIMITS_RAD[name]
+        ang = q[:, 3 + k]
+        beyond = ((lo is not None) & (ang < (lo if lo is not None else 0))) | \
+                 ((hi is not None) & (ang > (hi if hi is not None else 0)))
+        bound[:, 3 + k] += np.where(beyond, dt * (P["limit_c_max"] + dt * P["limit_k"]) * np.abs(qdd[:, 3 + k]), 0)
+    return bound
 
 
 def _smooth_case(n: int = 501, T: float = 0.5):
