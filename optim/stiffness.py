@@ -88,13 +88,23 @@ Finding: the isometric fibre is not the optimum of this problem
 Eliminating the activation, the cost per unit force is ``g(u) = phi(-u) / f_V(u)``
 (``u = v / (v_max l_opt)``), with one-sided slopes at 0 of ``-1.28 - 0.07*6 = -1.70``
 (shortening) and ``-1.27 - 0.07*19.4 = -2.63`` (lengthening).  For a force that a spring of
-stiffness ``k0`` reproduces isometrically, any other ``k`` makes the fibre lengthen while the
-force rises and shorten while it falls (or the reverse) by equal amounts, and the cost
-changes to first order by ``-(2.63 - 1.70) * |1/k0 - 1/k| * F_peak^2 / 2 * ...  < 0`` on either
-side: the isometric point is a ridge, not a minimum, so the re-optimised stiffness differs from
-``k0`` and the cost is lower even then.  (This agrees in direction with the paper's Table IV:
-ratios of stiffness 1.05-1.18 and of COT 0.58-0.99.)  With the stiffness held at ``k0``
-(``fix_k=True``) the isometric fibre at ``l_opt`` is the exact optimum; the tests use both.
+stiffness ``k0`` reproduces isometrically, another ``k`` puts the fibre at
+``l = const + (1/k0 - 1/k) F``: it lengthens while the force rises and shortens while it falls
+(or the reverse) by equal amounts, and the energy changes to first order by
+``-(2.63 - 1.70) |1/k0 - 1/k| F_peak^2 / 2`` per force bump, a decrease on either side: the
+isometric point is a ridge of the cost, with a local minimum on each side (hence the starts
+on both sides, :data:`STARTS`).  So even for such data the re-optimised stiffness differs from
+``k0`` and the energy is lower (2-5 % for smooth bumps; the tests check the slope).  This agrees
+in direction with the paper's Table IV (stiffness ratios 1.05-1.18, COT ratios 0.58-0.99).  With
+the stiffness held at ``k0`` (``fix_k=True``) the isometric fibre at ``l_opt`` is the exact
+optimum, which the tests use as the closed-form case.  For data no spring reproduces (a loop in
+the force-length plane, as means over unsteady strides have) the isometric energy is not
+attainable, and the optimum can cost more than the walker's isometric estimate (when the unit
+does net positive work, the fibre must shorten under load).
+
+The mean cycle's ``E_iso`` equals the walker's accumulated clutch energy per stride for steady
+strides; over unsteady strides the two differ by the covariance of stride time and force
+(``meta["energy_walker_J"]`` from :func:`cycles_from_simulation` gives the walker's value).
 
 A failed solve (Ipopt's status other than ``Solve_Succeeded`` / ``Solved_To_Acceptable_Level``,
 or a returned point that violates the constraints) is returned with that status and ``None``

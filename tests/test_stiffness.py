@@ -4,6 +4,7 @@ simulation record."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import casadi as ca
@@ -101,6 +102,31 @@ def test_spring_force_free_stiffness_is_not_isometric_but_matches_reduced_oracle
     assert r.cot_ratio == pytest.approx(best.fun, rel=1e-6)
     assert r.cot_ratio < 1.0  # cheaper than the isometric clutch
     assert abs(r.stiffness_ratio - 1.0) > 0.01  # ... at a different stiffness
+
+
+def test_isometric_stiffness_is_a_ridge_with_the_closed_form_slope():
+    """Holding k slightly off k0 on either side, the energy drops by the first-order amount of
+    the module doc, (2.63 - 1.70) |1/k0 - 1/k| F_peak^2 / 2 (exact curves; lengthening under a
+    rising force is cheaper than the shortening under the falling force costs)."""
+    cy = spring_cycle()
+    for kappa in (0.998, 1.002):
+        r = reoptimise_unit(dataclasses.replace(cy, k_given=kappa * K0), fix_k=True)
+        assert r.success, r.status
+        predicted = -(2.63 - 1.70) * abs(1 / K0 - 1 / (kappa * K0)) * 2500.0**2 / 2
+        assert r.energy_exact_J - r.energy_iso_J == pytest.approx(predicted, rel=0.15)
+
+
+def test_starts_on_both_sides_keep_the_best():
+    r = reoptimise_unit(spring_cycle())
+    assert [s["kappa0"] for s in r.starts] == [1.0, 0.9, 1.1]
+    solved = [s for s in r.starts if s["success"]]
+    assert r.cot_ratio == pytest.approx(min(s["cot_ratio"] for s in solved), rel=1e-12)
+    sides = {s["stiffness_ratio"] > 1 for s in solved}
+    assert sides == {True, False}  # symmetric bump: a minimum on each side of k0, nearly equal
+    assert r.iterations == sum(s["iterations"] for s in r.starts)
+    assert reoptimise_unit(spring_cycle(), starts=(1.2,)).success
+    with pytest.raises(ValueError, match="starts"):
+        reoptimise_unit(spring_cycle(), starts=(100.0,))
 
 
 def hysteresis_cycle(unload_ratio):
@@ -214,10 +240,29 @@ def test_bad_inputs_raise_naming_the_field(change, field):
         reoptimise_unit(UnitCycle(**kw))
 
 
-def test_ipopt_quiet_by_default(capfd):
+def test_ipopt_quiet_by_default_verbose_on_request(capfd):
     reoptimise_unit(spring_cycle())
     out = capfd.readouterr().out
     assert "Ipopt" not in out and "iter" not in out
+    reoptimise_unit(spring_cycle(), verbose=True, starts=(1.0,))
+    assert "EXIT: Optimal Solution Found" in capfd.readouterr().out
+
+
+def test_write_table_and_cli_usage_errors(tmp_path, capsys):
+    import json
+
+    from optim.stiffness import main, write_table
+
+    tab = stiffness_table([spring_cycle(), spring_cycle(peak=2.0 * FMAX)], cot_total=0.3, body_mass=80.0,
+                          distance=1.3)
+    paths = write_table(tab, tmp_path)
+    assert [p.name for p in paths] == ["stiffness_table.csv", "stiffness_table.md", "stiffness_table.json"]
+    doc = json.loads(paths[2].read_text())
+    assert doc["rows"][1]["success"] is False and doc["rows"][1]["stiffness_ratio"] is None
+    assert len(doc["rows"][0]["starts"]) == 3
+    assert paths[0].read_text().count("\n") == 3
+    assert main(["--participant", "1", "--n", "2"]) == 2
+    assert "--n" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- table & extraction
