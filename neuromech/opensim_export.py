@@ -259,18 +259,19 @@ def write_motion(path: str | Path, t: np.ndarray, q: np.ndarray) -> Path:
     return _write_table(Path(path), "motion", ("time", *OPENSIM_COORDINATES), data, in_degrees=True)
 
 
-def foot_loads(grf: np.ndarray, contact_pos: np.ndarray | None = None,
+def foot_loads(grf: np.ndarray, contact_pos: np.ndarray,
                min_fy: float = COP_MIN_FY) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per foot ``{"r": (force (n x 2), point (n x 2)), "l": ...}`` in ground.
 
     ``grf`` (n x 8) and ``contact_pos`` (n x 8) are ordered as :data:`eom.derive.CONTACT_FORCES`
     (heel_r x, y, ball_r x, y, heel_l ..., ball_l ...); ``contact_pos`` are the heel and ball
     positions (``eom`` ``contact_points``).  The point is the force line's crossing of the
-    floor y = 0 (see the module docstring); without positions the points are taken at the floor
-    under nothing, i.e. all moments about the origin are lost -- so pass them."""
+    floor y = 0 (see the module docstring)."""
     grf = np.atleast_2d(np.asarray(grf, float))
     n = grf.shape[0]
-    cpos = np.zeros_like(grf) if contact_pos is None else np.atleast_2d(np.asarray(contact_pos, float))
+    cpos = np.atleast_2d(np.asarray(contact_pos, float))
+    if cpos.shape != grf.shape:
+        raise ValueError(f"contact positions {cpos.shape} do not match the forces {grf.shape}")
     out = {}
     for li, leg in enumerate(("r", "l")):
         f = grf[:, 4 * li: 4 * li + 4].reshape(n, 2, 2)          # (n, point, axis)
@@ -279,8 +280,7 @@ def foot_loads(grf: np.ndarray, contact_pos: np.ndarray | None = None,
         M = np.sum(r[:, :, 0] * f[:, :, 1] - r[:, :, 1] * f[:, :, 0], axis=1)  # moment about the origin
         loaded = F[:, 1] >= min_fy
         point = np.zeros((n, 2))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            point[loaded, 0] = M[loaded] / F[loaded, 1]
+        point[loaded, 0] = M[loaded] / F[loaded, 1]
         if loaded.any():
             idx = np.flatnonzero(loaded)
             point[~loaded, 0] = np.interp(np.flatnonzero(~loaded), idx, point[idx, 0])
