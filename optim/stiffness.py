@@ -94,7 +94,7 @@ stiffness ``k0`` reproduces isometrically, another ``k`` puts the fibre at
 ``-(2.63 - 1.70) |1/k0 - 1/k| F_peak^2 / 2`` per force bump, a decrease on either side: the
 isometric point is a ridge of the cost, with a local minimum on each side (hence the starts
 on both sides, :data:`STARTS`).  So even for such data the re-optimised stiffness differs from
-``k0`` and the energy is lower (2-5 % for smooth bumps; the tests check the slope).  This agrees
+``k0`` and the energy is lower (by 1-2 % for the smooth bumps of the tests, which check the slope).  This agrees
 in direction with the paper's Table IV (stiffness ratios 1.05-1.18, COT ratios 0.58-0.99).  With
 the stiffness held at ``k0`` (``fix_k=True``) the isometric fibre at ``l_opt`` is the exact
 optimum, which the tests use as the closed-form case.  For data no spring reproduces (a loop in
