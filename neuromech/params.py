@@ -177,7 +177,10 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("mu_stick", "-", "static friction coefficient", 0.9, 0.0, 3.0, _GH),
     _p("mu_slide", "-", "sliding friction coefficient", 0.8, 0.0, 3.0, _GH),
     _p("v_stick", "m/s", "sliding speed below which a point sticks again", 0.01, 1e-5, 1.0, _GH),
-    _p("limit_k", "N m/rad", "soft joint limit stiffness", 0.3 / DEG, 0.0, 1e4, _GH + " 0.3 N m/deg"),
+    _p("limit_k", "N m/rad", "soft joint limit stiffness", 5.0 / DEG, 0.0, 1e4,
+       "[M] passive joint moments near end of range, ~5 N m/deg (Riener & Edrich 1999); G&H's 0.3 N m/deg "
+       "relies on their uncapped limit damping (1 deg/s), which we cap (limit_c_max): with it a loaded knee "
+       "hyperextended to -100 deg"),
     _p("limit_w_max", "rad/s", "soft joint limit damping velocity", 1.0 * DEG, 1e-4, 100.0, _GH + " 1 deg/s"),
     _p("limit_c_max", "N m s/rad", "cap on the joint-limit damping k d / w_max", 20.0, 0.01, 1e9,
        "ours, as contact_cy_max"),

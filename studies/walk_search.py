@@ -8,8 +8,11 @@ finds is a gait and not an accident of one step size, one body or one initial co
 
 Cost of one simulation (lower is better; a fall always costs more than a completed walk):
 
-* fell after t s, average speed v:  ``3 + 2 (1 - t/T) + band(v)``
-* walked T s at speed v (over its second half), net COT c:  ``min(2.9, 5 band(v) + 0.1 c)``
+* fell after t s, average speed v, mean R over its complete strides (0 if none):
+  ``3 + 2 (1 - t/T) + band(v) + 0.5 (1 - R)``
+* walked T s at speed v (over its second half), net COT c, mean R of the right leg's hip, knee
+  and ankle angles against Winter 1991 (eq. 14, strides of the second half):
+  ``min(2.9, 5 band(v) + 0.1 c + 0.5 (1 - R))``
 
 with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  Parameters are searched in
 [0, 1] per bound, log-scaled where the upper bound is 10x the lower or more.  A checkpoint
@@ -68,6 +71,23 @@ def _body(name: str) -> np.ndarray | None:
     return _BODIES[name]
 
 
+def _r_mean(res, t_from: float) -> float:
+    """Mean R (eq. 14) of the right leg's joint angles over the strides after ``t_from``; 0 if
+    there is no complete stride."""
+    try:
+        from neuromech.report import correlations, gait_events
+
+        hs = gait_events(res)["r"].heel_strike
+        hs = hs[hs >= t_from]
+        if hs.size < 2:
+            return 0.0
+        rc = correlations(res, hs)
+        r = float(np.mean([rc[f"angle_{j}"] for j in ("hip", "knee", "ankle")]))
+    except Exception:
+        return 0.0
+    return r if np.isfinite(r) else 0.0
+
+
 def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: float = 1.3) -> dict:
     """Simulate one body; returns time, distance, speed, COT and the cost above."""
     from neuromech.simulate import initial_state, simulate
@@ -88,14 +108,16 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     mass = P["m_hat"] + 2 * (P["m_thigh"] + P["m_shank"] + P["m_foot"])
     if fell:
         v = d / t_end if t_end > 0 and np.isfinite(d) else 0.0
-        cost = 3.0 + 2.0 * (1.0 - t_end / duration) + min(band(v), 1.0)
-        return {"cost": cost, "t": t_end, "d": d, "v": v, "cause": res.cause}
+        r_mean = _r_mean(res, 0.0)
+        cost = 3.0 + 2.0 * (1.0 - t_end / duration) + min(band(v), 1.0) + 0.5 * (1.0 - r_mean)
+        return {"cost": cost, "t": t_end, "d": d, "v": v, "R": r_mean, "cause": res.cause}
     half = len(x) // 2
     v = float((x[-1] - x[half]) / (res.t[-1] - res.t[half]))
     e = sum(res.x(n) for n in res.x_names if n.startswith("E_met_kr_"))
     cot = float((e[-1] - e[half]) / (mass * P["g"] * (x[-1] - x[half]))) if x[-1] > x[half] else 10.0
-    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0))
-    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot}
+    r_mean = _r_mean(res, res.t[half])
+    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + 0.5 * (1.0 - r_mean))
+    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean}
 
 
 def evaluate(args) -> tuple[float, list]:

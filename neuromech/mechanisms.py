@@ -1,0 +1,114 @@
+"""Is the paper's gait cycle there?  Measurements of a walk's mechanisms (Endo & Herr 2014, Fig. 2
+and Section III-D), for tests and for choosing parameter sets.
+
+All functions take a :class:`neuromech.simulate.SimResult` and use the right leg's (or the given
+leg's) recorded states and outputs; gait cycles run from one ankle-machine heel strike (entry
+into ankle state 1) to the next.  Percentages are of the gait cycle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the sequence each machine runs once per stride, from heel strike (Fig. 2)
+CYCLES = {"ankle": (1, 2, 3), "knee": (1, 2, 3, 4), "hip": (2, 1)}
+
+
+def _states(res, machine: str, leg: str) -> np.ndarray:
+    return np.rint(res.x(f"fsm_{machine}_{leg}")).astype(int)
+
+
+def heel_strikes(res, leg: str = "r") -> np.ndarray:
+    """Sample indices where the ankle machine enters state 1 (heel strike)."""
+    a = _states(res, "ankle", leg)
+    return np.flatnonzero((a[1:] == 1) & (a[:-1] != 1)) + 1
+
+
+def stride_sequences(res, leg: str = "r") -> dict[str, list[tuple[int, ...]]]:
+    """Per complete stride and machine, the states visited in order (repeats collapsed)."""
+    hs = heel_strikes(res, leg)
+    out: dict[str, list[tuple[int, ...]]] = {}
+    for m in CYCLES:
+        s = _states(res, m, leg)
+        seqs = []
+        for a, b in zip(hs[:-1], hs[1:]):
+            seg = s[a:b]
+            keep = np.concatenate([[True], seg[1:] != seg[:-1]])
+            seqs.append(tuple(int(v) for v in seg[keep]))
+        out[m] = seqs
+    return out
+
+
+def spurious_strides(res, leg: str = "r") -> dict[str, int]:
+    """Number of complete strides in which a machine did not run its Fig. 2 cycle exactly once.
+
+    The hip machine's cycle starts in swing (2) at heel strike, enters stance (1) at foot flat
+    and returns to swing (2) at toe off: ``(2, 1, 2)``; the knee's ``(1, 2, 3, 4)``, ankle's
+    ``(1, 2, 3)``."""
+    want = {"ankle": (1, 2, 3), "knee": (1, 2, 3, 4), "hip": (2, 1, 2)}
+    seqs = stride_sequences(res, leg)
+    return {m: sum(1 for s in seqs[m] if s != want[m]) for m in want}
+
+
+def _cycle_profile(res, signal: np.ndarray, leg: str, n: int = 101) -> np.ndarray:
+    """Mean of ``signal`` over complete strides on 0..100 % (n points)."""
+    hs = heel_strikes(res, leg)
+    if hs.size < 2:
+        raise ValueError("a cycle profile needs at least one complete stride")
+    pct = np.linspace(0.0, 100.0, n)
+    prof = []
+    for a, b in zip(hs[:-1], hs[1:]):
+        x = np.linspace(0.0, 100.0, b - a + 1)
+        prof.append(np.interp(pct, x, signal[a:b + 1]))
+    return np.mean(prof, axis=0)
+
+
+def soleus_feedback(res, leg: str = "r") -> dict[str, float]:
+    """Normalised soleus (APF) force feedback ``F/F_max`` while its reflex is on (ankle state 2):
+    mean before 30 % of the cycle, its peak and where the peak lies (%); and the velocity
+    feedback's peak (the paper: force feedback rises after 30 %, peak 0.65 at 50 %; velocity
+    small, rising modestly at terminal stance)."""
+    from neuromech.params import PARAM_NAMES
+
+    P = dict(zip(PARAM_NAMES, res.p))
+    on = _states(res, "ankle", leg) == 2
+    f_norm = np.where(on, res.y(f"force_APF_{leg}") / P["APF_f_max"], 0.0)
+    prof = _cycle_profile(res, f_norm, leg)
+    fb_v = _cycle_profile(res, res.y(f"apf_fb_velocity_{leg}"), leg)
+    return {"force_mean_before_30pct": float(prof[:31].mean()), "force_peak": float(prof.max()),
+            "force_peak_pct": float(np.argmax(prof)), "velocity_fb_peak": float(fb_v.max()),
+            "velocity_fb_peak_pct": float(np.argmax(fb_v))}
+
+
+def ligament_engagement(res, leg: str = "r") -> dict[str, float]:
+    """When the hip ligament carries load: first and last % of the cycle with a torque above
+    1 N m, and the fraction of the cycle loaded."""
+    prof = _cycle_profile(res, res.y(f"tau_ligament_{leg}"), leg)
+    on = np.flatnonzero(prof > 1.0)
+    if on.size == 0:
+        return {"first_pct": None, "last_pct": None, "fraction": 0.0, "peak_Nm": float(prof.max())}
+    return {"first_pct": float(on[0]), "last_pct": float(on[-1]), "fraction": float(on.size / prof.size),
+            "peak_Nm": float(prof.max())}
+
+
+def push_off(res, leg: str = "r") -> dict[str, float]:
+    """Ankle push-off: the plantarflexion (rad) from the stance peak dorsiflexion to toe off and
+    the positive ankle work per stride (J) in that interval."""
+    ankle = res.x(f"ankle_{leg}")
+    rate = res.x(f"ankle_{leg}_d")
+    tau = res.y(f"tau_ankle_{leg}")
+    a = _states(res, "ankle", leg)
+    hs = heel_strikes(res, leg)
+    pf, work = [], []
+    for s0, s1 in zip(hs[:-1], hs[1:]):
+        st = np.flatnonzero(a[s0:s1] == 2) + s0
+        if st.size == 0:
+            continue
+        i_peak = st[np.argmax(ankle[st])]
+        i_to = st[-1]
+        pf.append(float(ankle[i_peak] - ankle[i_to]))
+        pw = np.clip(tau[i_peak:i_to + 1] * rate[i_peak:i_to + 1], 0.0, None)
+        work.append(float(np.trapezoid(pw, res.t[i_peak:i_to + 1])) if i_to > i_peak else 0.0)
+    if not pf:
+        raise ValueError("no stride with a soleus (ankle state 2) phase")
+    return {"plantarflexion_rad": float(np.mean(pf)), "positive_work_J": float(np.mean(work))}
