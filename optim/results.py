@@ -21,7 +21,8 @@ in every ``run.json``; pass ``human=(mean, sd, source)`` to use another value.
 * ``archive.csv``: every band walker (generation, COT under the three models, R per joint,
   mean R, speed), enough to redraw Fig. 3;
 * ``run.json``: commands, seed, generations, evaluations, wall time, stop reason, the human COT
-  used, the optimum and how it was chosen.
+  used, the optimum and how it was chosen, and its re-simulation at half the step and for twice
+  the duration (:func:`robustness`).
 """
 
 from __future__ import annotations
@@ -91,6 +92,30 @@ def optimum_params(store: Store, row) -> dict[str, float]:
     return {n: float(v) for n, v in zip(PARAM_NAMES, p) if n not in BODY_PARAM_NAMES}
 
 
+def robustness(store: Store, row, duration: float = 20.0) -> dict:
+    """Re-simulate the evaluated ``row``: at half the step (and the same 5-ms records) for
+    ``duration``, and at the search's step for twice ``duration``.  A gait that exists only at
+    one step or only for ``duration`` is a numerical accident (issue 8)."""
+    from dataclasses import replace
+
+    from optim.evaluate import evaluate
+    from optim.problem import Context, ProblemSpec
+
+    s = store.get("spec")
+    spec = ProblemSpec(participant=s["participant"], fixed=tuple((k, v) for k, v in s["fixed"]),
+                       duration=s["duration"], dt=s["dt"], band=tuple(s["band"]))
+    ctx = Context(spec)
+    p = ctx.params(np.frombuffer(row["x"], dtype="<f8"))
+    half = replace(ctx.cfg, dt=ctx.cfg.dt / 2, substeps=ctx.cfg.substeps * 2)
+    out = {}
+    for name, cfg, dur in (("half_step", half, duration), ("double_duration", ctx.cfg, 2 * duration)):
+        m = evaluate(p, dur, cfg)
+        out[name] = {"dt": cfg.dt, "duration": dur, "status": m.status, "cause": m.cause,
+                     "time_walked": m.time_walked, "speed": m.speed, "cot_krishnaswamy2011": m.cot["krishnaswamy2011"],
+                     "r_mean": m.r_mean}
+    return out
+
+
 def _write_csv(path: Path, header, rows) -> None:
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -100,8 +125,11 @@ def _write_csv(path: Path, header, rows) -> None:
 
 
 def write_results(run_dir: str | Path, results_dir: str | Path, command: str | None = None,
-                  human: tuple[float, float, str] = HUMAN_NET_COT) -> dict:
-    """Write optimum.json, front.csv, archive.csv and run.json (see module docstring); return run.json."""
+                  human: tuple[float, float, str] = HUMAN_NET_COT, check: bool = True) -> dict:
+    """Write optimum.json, front.csv, archive.csv and run.json (see module docstring); return run.json.
+
+    ``check``: also re-simulate the optimum at half the step and for twice the duration
+    (:func:`robustness`, recorded in run.json; the half step compiles a walker once)."""
     results_dir = Path(results_dir)
     results_dir.mkdir(parents=True, exist_ok=True)
     store = Store(run_dir)
@@ -135,6 +163,8 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
             params = optimum_params(store, best)
             opt_file.write_text(json.dumps(params, indent=1) + "\n")
             info["optimum"] = {c: best[c] for c in (*ARCHIVE_COLUMNS, "status", "time_walked")}
+            if check:
+                info["robustness"] = robustness(store, best, float(store.get("spec")["duration"]))
         elif opt_file.exists():
             opt_file.unlink()
         (results_dir / "run.json").write_text(json.dumps(info, indent=1, default=_default) + "\n")

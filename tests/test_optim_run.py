@@ -248,7 +248,7 @@ def test_results_pick_the_papers_optimum(reference: Path, tmp_path: Path) -> Non
     finally:
         store.close()
     res = tmp_path / "results"
-    info = write_results(run_dir, res, command="test")
+    info = write_results(run_dir, res, command="test", check=False)
     assert info["optimum_rule"] == "paper" and info["optimum"]["r_mean"] == 0.85
     assert info["human_net_cot"]["mean"] == mean and info["generations"] == 3 and info["seed"] == 7
     archive = (res / "archive.csv").read_text().splitlines()
@@ -287,3 +287,16 @@ def test_seeded_start_and_fixed_params(tmp_path: Path) -> None:
         store.close()
     ctx = Context(ProblemSpec(participant="WBDS01", fixed=(("ankle_Kd", 0.7),)))
     assert ctx.base[PARAM_INDEX["ankle_Kd"]] == 0.7
+
+
+@pytest.mark.slow
+def test_robustness_check_of_an_optimum(reference: Path) -> None:
+    from optim.results import robustness
+
+    store = Store(reference)
+    try:
+        out = robustness(store, store.evaluations()[0], duration=0.5)
+    finally:
+        store.close()
+    assert out["half_step"]["dt"] == 2.5e-4 and out["double_duration"]["duration"] == 1.0
+    assert {out[k]["status"] for k in out} <= {"completed", "fell", "blew_up", "error"}
