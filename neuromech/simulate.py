@@ -361,8 +361,9 @@ def load_params(path: str | Path | None, body: np.ndarray | None = None) -> np.n
         if not path.is_file():
             raise ValueError(f"{path}: is not a file (a JSON object of parameter names to values is expected)")
         try:
+            # NaN and Infinity are read as floats so that with_values names their field
             values = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_reject_duplicates,
-                                parse_constant=_no_constant)
+                                parse_constant=float)
         except UnicodeDecodeError as e:
             raise ValueError(f"{path}: not UTF-8 text ({e.reason})") from None
         except json.JSONDecodeError as e:
@@ -379,10 +380,6 @@ def load_params(path: str | Path | None, body: np.ndarray | None = None) -> np.n
         except ValueError as e:
             raise ValueError(f"{path}: {e}") from None
     return validate(p)
-
-
-def _no_constant(name: str):
-    raise ValueError(f"{name} is not a number (JSON allows finite numbers only)")
 
 
 class UsageError(Exception):
