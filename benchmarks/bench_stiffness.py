@@ -71,7 +71,7 @@ def main() -> None:
     participants = [(rng.uniform(60.0, 95.0), rng.uniform(1.0, 1.2)) for _ in range(args.participants)]
 
     t0 = time.perf_counter()
-    stiffness._build(args.n - 1, stiffness.SMOOTH_EPS, False, 1000, 1e-9)
+    stiffness._build(args.n - 1, stiffness.SMOOTH_EPS, False, stiffness.MAX_ITER, 1e-9)
     build = time.perf_counter() - t0
 
     rows = []

@@ -102,6 +102,10 @@ the force-length plane, as means over unsteady strides have) the isometric energ
 attainable, and the optimum can cost more than the walker's isometric estimate (when the unit
 does net positive work, the fibre must shorten under load).
 
+Forces at the walker's cap (a clutch holds at most F_max and slips beyond it) can be infeasible:
+after a slip the fibre is held off l_opt, where a CE at full activation holds less than F_max
+(a synthetic slipped bump is so reported in the tests).
+
 The mean cycle's ``E_iso`` equals the walker's accumulated clutch energy per stride for steady
 strides; over unsteady strides the two differ by the covariance of stride time and force
 (``meta["energy_walker_J"]`` from :func:`cycles_from_simulation` gives the walker's value).
@@ -134,6 +138,9 @@ KAPPA_MIN, KAPPA_MAX = 0.05, 20.0
 U_MAX = 5.0
 #: Stiffness ratios k/k_given from which Ipopt is started (the best solution is kept).
 STARTS = (1.0, 0.9, 1.1)
+#: Ipopt iteration limit per start: solved units need 10-60; an infeasible one otherwise wanders
+#: for thousands (seconds) before Ipopt gives up.
+MAX_ITER = 300
 #: Ipopt statuses counted as solved.
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Largest scaled constraint violation accepted in a returned solution (forces in F_max,
@@ -342,7 +349,7 @@ def isometric_energy(cycle: UnitCycle) -> float:
 
 
 def reoptimise_unit(cycle: UnitCycle, *, fix_k: bool = False, starts: Sequence[float] = STARTS,
-                    eps: float = SMOOTH_EPS, verbose: bool = False, max_iter: int = 1000,
+                    eps: float = SMOOTH_EPS, verbose: bool = False, max_iter: int = MAX_ITER,
                     tol: float = 1e-9) -> UnitResult:
     """Re-optimise the tendon stiffness of one clutch unit (see the module docstring).
 
@@ -677,8 +684,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 __all__ = [
-    "CLUTCH_UNITS", "FORCE_EPS", "KAPPA_MAX", "KAPPA_MIN", "SMOOTH_EPS", "SOLVED", "STARTS", "U_MAX", "UnitCycle",
-    "UnitResult",
+    "CLUTCH_UNITS", "FORCE_EPS", "KAPPA_MAX", "KAPPA_MIN", "MAX_ITER", "SMOOTH_EPS", "SOLVED", "STARTS", "U_MAX",
+    "UnitCycle", "UnitResult",
     "cycles_from_simulation", "fv_smooth", "isometric_energy", "markdown", "power_smooth", "reoptimise_unit",
     "stiffness_table", "table_from_simulation", "unit_cycle_from_params", "validate_cycle", "walker_cot",
     "write_table",

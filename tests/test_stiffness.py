@@ -213,6 +213,17 @@ def test_infeasible_force_is_reported_with_ipopt_status_and_no_numbers():
     assert tab["cot_reestimated"] is None
 
 
+def test_slipped_clutch_at_its_force_cap_is_infeasible_and_reported():
+    """The walker's clutch holds at most F_max and slips beyond (neuromech.clutch): a spring force
+    that would reach 1.3 F_max, cut at F_max.  A Hill CE with activation <= 1 cannot hold F_max
+    once the slip has moved the fibre off l_opt: no numbers, Ipopt's status, within the time."""
+    cy = spring_cycle(peak=1.3 * FMAX)
+    r = reoptimise_unit(dataclasses.replace(cy, force=np.minimum(cy.force, FMAX)))
+    assert not r.success and r.cot_ratio is None and r.stiffness_ratio is None
+    assert r.status in ("Infeasible_Problem_Detected", "Maximum_Iterations_Exceeded", "Restoration_Failed")
+    assert r.solve_time_s < 5.0
+
+
 def test_unloaded_unit_is_reported_without_numbers():
     cy = UnitCycle("KF", 0.01 * np.sin(np.pi * S) ** 2, np.zeros(N), T, 10000.0, 700.0, 0.11, VMAX)
     r = reoptimise_unit(cy)
