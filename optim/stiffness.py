@@ -32,7 +32,8 @@ Constraints
 * tendon (at every node where the unit carries force): ``k (dl_i + c - l_i) = F_i``, i.e. a
   linear tendon whose stretch is the MTU length change minus the fibre length plus the offset;
   at nodes where ``F_i = 0`` the tendon is slack, ``k (dl_i + c - l_i) <= 0`` (tension only, as
-  :func:`neuromech.muscle.tendon_force`), and the fibre, unactivated, moves freely;
+  :func:`neuromech.muscle.tendon_force`), and the fibre, unactivated, moves freely (but see
+  engagement and release below);
 * contractile element (at every loaded collocation point): ``a_j F_max f_L(l) f_V(v_j) = F``
   with :func:`neuromech.muscle.force_length` and :func:`neuromech.muscle.force_velocity`
   (F_max, l_opt of the unit, ``clutch_v_max``, from :mod:`neuromech.params`); on unloaded
@@ -93,14 +94,16 @@ stiffness ``k0`` reproduces isometrically, another ``k`` puts the fibre at
 (or the reverse) by equal amounts, and the energy changes to first order by
 ``-(2.63 - 1.70) |1/k0 - 1/k| F_peak^2 / 2`` per force bump, a decrease on either side: the
 isometric point is a ridge of the cost, with a local minimum on each side (hence the starts
-on both sides, :data:`STARTS`).  So even for such data the re-optimised stiffness differs from
-``k0`` and the energy is lower (by 1-2 % for the smooth bumps of the tests, which check the slope).  This agrees
-in direction with the paper's Table IV (stiffness ratios 1.05-1.18, COT ratios 0.58-0.99).  With
-the stiffness held at ``k0`` (``fix_k=True``) the isometric fibre at ``l_opt`` is the exact
-optimum, which the tests use as the closed-form case.  For data no spring reproduces (a loop in
-the force-length plane, as means over unsteady strides have) the isometric energy is not
-attainable, and the optimum can cost more than the walker's isometric estimate (when the unit
-does net positive work, the fibre must shorten under load).
+on both sides, :data:`STARTS`; for a force bump symmetric in time the two minima cost nearly
+the same, so the reported side is not meaningful there -- every start is listed in
+:attr:`UnitResult.starts`).  So even for such data the re-optimised stiffness differs from
+``k0`` and the energy is lower (by 1-2 % for the smooth bumps of the tests, which check the
+slope).  This agrees in direction with the paper's Table IV (stiffness ratios 1.05-1.18, COT
+ratios 0.58-0.99).  With the stiffness held at ``k0`` (``fix_k=True``) the isometric fibre at
+``l_opt`` is the exact optimum, which the tests use as the closed-form case.  For data no
+spring reproduces (a loop in the force-length plane, as means over unsteady strides have) the
+isometric energy is not attainable, and the optimum can cost more than the walker's isometric
+estimate (when the unit does net positive work, the fibre must shorten under load).
 
 Forces at the walker's cap (a clutch holds at most F_max and slips beyond it) can be infeasible:
 after a slip the fibre is held off l_opt, where a CE at full activation holds less than F_max
@@ -320,7 +323,7 @@ def _build(n: int, eps: float, verbose: bool, max_iter: int, tol: float) -> _Bui
     a = ca.SX.sym("a", n)  # activation at interval midpoints (interval j: node j-1 -> j)
     dl = ca.SX.sym("dl", n)  # MTU length change / l_opt
     f = ca.SX.sym("f", n)  # force / F_max
-    hv = ca.SX.sym("hv")  # h * v_max: interval length in units of l_opt / (v_max l_opt)
+    hv = ca.SX.sym("hv")  # h * v_max (v_max in l_opt/s), so that u = (lam - lam_prev) / hv
     kref = ca.SX.sym("kref")  # k_given l_opt / F_max
     lam_prev = ca.vertcat(lam[n - 1], lam[: n - 1])
     f_prev = ca.vertcat(f[n - 1], f[: n - 1])
