@@ -306,9 +306,39 @@ def check_initial_state(x: np.ndarray, p: np.ndarray, cfg, equilibrium: bool = T
                     v = float(v)
                     vref = hp.v_max * hp.l_opt
                     if not (math.isfinite(v) and abs(v) <= EQUILIBRIUM_TOL * vref):
-                        return (f"no isometric equilibrium for {name} at the start: fibre velocity {_fmt(v)} m/s "
-                                f"at l_ce = {_fmt(lce)} m, MTU length {_fmt(l_mtu)} m")
+                        roots = isometric_lengths(hp, act, l_mtu)
+                        where = (f"its isometric equilibrium lies at l_ce = {_fmt(roots[0])} m "
+                                 f"({roots[0] / hp.l_opt:.3g} l_opt)" if roots else
+                                 f"no isometric equilibrium exists in the model's fibre range "
+                                 f"[{_fmt(lo)}, {_fmt(min(hi, l_mtu))}] m")
+                        return (f"{name} is not in isometric equilibrium at the start: fibre velocity {_fmt(v)} m/s "
+                                f"at l_ce = {_fmt(lce)} m, MTU length {_fmt(l_mtu)} m; {where}")
     return None
+
+
+def isometric_lengths(hp, act: float, l_mtu: float, n: int = 400) -> list[float]:
+    """Fibre lengths (m) in the model's range ``[L_NORM_MIN, L_NORM_MAX] l_opt`` (and below the
+    MTU length) where the fibre velocity changes sign from lengthening to shortening: the
+    stable isometric equilibria of the unit at activation ``act`` (a scan of ``n`` points,
+    refined by bisection)."""
+    lo, hi = muscle.L_NORM_MIN * hp.l_opt, min(muscle.L_NORM_MAX * hp.l_opt, l_mtu)
+    if not hi > lo:
+        return []
+
+    def vel(lc):
+        with np.errstate(all="ignore"):
+            return float(muscle.fibre_velocity(lc, act, l_mtu, hp)[0])
+
+    grid = np.linspace(lo, hi, n)
+    v = np.array([vel(lc) for lc in grid])
+    out = []
+    for k in np.flatnonzero((v[:-1] > 0) & (v[1:] <= 0)):
+        a, b = grid[k], grid[k + 1]
+        for _ in range(50):
+            m = 0.5 * (a + b)
+            a, b = (m, b) if vel(m) > 0 else (a, m)
+        out.append(0.5 * (a + b))
+    return out
 
 
 # --- argument checks shared by the API and the command line -----------------------------
