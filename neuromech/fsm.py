@@ -28,7 +28,33 @@ so velocity jitter right after a transition cannot fire them.
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import casadi as ca
+
+
+class Ankle(IntEnum):
+    """Ankle machine states (Fig. 2a)."""
+
+    LOADING = 1   #: heel strike to foot flat: dorsiflexor (AD) engaged
+    STANCE = 2    #: foot flat to toe off: soleus (APF) reflexes
+    SWING = 3     #: toe off to heel strike: low-gain PD
+
+
+class Knee(IntEnum):
+    """Knee machine states (Fig. 2b)."""
+
+    EARLY_STANCE = 1  #: knee extensor (KE) engaged (from max swing extension or heel strike)
+    LATE_STANCE = 2   #: from max stance flexion: ankle-knee posterior (AKP) engaged
+    EARLY_SWING = 3   #: from toe off: knee-hip anterior (KHA) engaged
+    LATE_SWING = 4    #: from knee_ref in swing extension: knee-hip posterior (KHP) and knee flexor (KF)
+
+
+class Hip(IntEnum):
+    """Hip machine states (Fig. 2c)."""
+
+    STANCE = 1  #: HAT balance PD
+    SWING = 2   #: thigh PD
 
 
 def _is(state, k: int):
@@ -36,9 +62,10 @@ def _is(state, k: int):
 
 
 def ankle_next(state, heel_strike, foot_flat, toe_off):
-    s1 = ca.if_else(ca.logic_and(_is(state, 1), foot_flat), 2.0, state)
-    s2 = ca.if_else(ca.logic_and(ca.logic_or(_is(s1, 2), _is(s1, 1)), toe_off), 3.0, s1)
-    return ca.if_else(ca.logic_and(_is(s2, 3), heel_strike), 1.0, s2)
+    A = Ankle
+    s1 = ca.if_else(ca.logic_and(_is(state, A.LOADING), foot_flat), float(A.STANCE), state)
+    s2 = ca.if_else(ca.logic_and(ca.logic_or(_is(s1, A.STANCE), _is(s1, A.LOADING)), toe_off), float(A.SWING), s1)
+    return ca.if_else(ca.logic_and(_is(s2, A.SWING), heel_strike), float(A.LOADING), s2)
 
 
 def knee_next(state, swing_flexed, heel_strike, toe_off, max_flexion, max_extension, below_ref, in_contact=1.0):
@@ -48,14 +75,18 @@ def knee_next(state, swing_flexed, heel_strike, toe_off, max_flexion, max_extens
     extending / extending to flexing); ``below_ref``: knee angle <= knee_ref; ``in_contact``:
     the foot is in (debounced) ground contact, required for 1 -> 2.
     """
-    in_stance_1 = ca.logic_and(_is(state, 1), in_contact > 0.5)
-    s = ca.if_else(ca.logic_and(in_stance_1, ca.logic_and(max_flexion, ca.logic_not(heel_strike))), 2.0, state)
-    s = ca.if_else(ca.logic_and(ca.logic_or(_is(s, 1), _is(s, 2)), toe_off), 3.0, s)
-    flexed = ca.if_else(ca.logic_and(_is(s, 3), max_flexion), 1.0, swing_flexed)
-    s = ca.if_else(ca.logic_and(ca.logic_and(_is(s, 3), flexed > 0.5), below_ref), 4.0, s)
-    s = ca.if_else(ca.logic_and(_is(s, 4), max_extension), 1.0, s)
-    s = ca.if_else(ca.logic_and(ca.logic_or(_is(s, 3), _is(s, 4)), heel_strike), 1.0, s)
-    flexed = ca.if_else(_is(s, 3), flexed, 0.0)
+    K = Knee
+    in_stance_1 = ca.logic_and(_is(state, K.EARLY_STANCE), in_contact > 0.5)
+    s = ca.if_else(ca.logic_and(in_stance_1, ca.logic_and(max_flexion, ca.logic_not(heel_strike))),
+                   float(K.LATE_STANCE), state)
+    s = ca.if_else(ca.logic_and(ca.logic_or(_is(s, K.EARLY_STANCE), _is(s, K.LATE_STANCE)), toe_off),
+                   float(K.EARLY_SWING), s)
+    flexed = ca.if_else(ca.logic_and(_is(s, K.EARLY_SWING), max_flexion), 1.0, swing_flexed)
+    s = ca.if_else(ca.logic_and(ca.logic_and(_is(s, K.EARLY_SWING), flexed > 0.5), below_ref), float(K.LATE_SWING), s)
+    s = ca.if_else(ca.logic_and(_is(s, K.LATE_SWING), max_extension), float(K.EARLY_STANCE), s)
+    s = ca.if_else(ca.logic_and(ca.logic_or(_is(s, K.EARLY_SWING), _is(s, K.LATE_SWING)), heel_strike),
+                   float(K.EARLY_STANCE), s)
+    flexed = ca.if_else(_is(s, K.EARLY_SWING), flexed, 0.0)
     return s, flexed
 
 
@@ -81,8 +112,8 @@ def foot_contact(loaded, off_time, swing_time, raw_loaded, dt, debounce, swing_m
 
 
 def hip_next(state, foot_flat, toe_off):
-    s = ca.if_else(ca.logic_and(_is(state, 2), foot_flat), 1.0, state)
-    return ca.if_else(ca.logic_and(_is(s, 1), toe_off), 2.0, s)
+    s = ca.if_else(ca.logic_and(_is(state, Hip.SWING), foot_flat), float(Hip.STANCE), state)
+    return ca.if_else(ca.logic_and(_is(s, Hip.STANCE), toe_off), float(Hip.SWING), s)
 
 
 def entered(before, after, k: int):

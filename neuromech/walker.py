@@ -215,7 +215,7 @@ class _Terms:
                 t_leg[j] = t_leg[j] + t_lim
                 qi = LEG_Q[leg].start + j
                 D[qi, qi] = D[qi, qi] + c_lim + cfg.dt * k_lim
-            t_pd = ca.if_else(fsm.in_state(ankle_s, 3), reflex.ankle_swing_torque(ankle, rate[2], P), 0.0)
+            t_pd = ca.if_else(fsm.in_state(ankle_s, fsm.Ankle.SWING), reflex.ankle_swing_torque(ankle, rate[2], P), 0.0)
             t_leg[2] = t_leg[2] + t_pd
             tau += t_leg
             # stimulations
@@ -223,7 +223,7 @@ class _Terms:
             fF, fV, fL = reflex.apf_feedback(delay.delayed(S[f"buf_apf_F_{leg}"], apf["force"]),
                                              delay.delayed(S[f"buf_apf_v_{leg}"], apf["v_ce"]),
                                              delay.delayed(S[f"buf_apf_l_{leg}"], apf["lce"]), P)
-            on = fsm.in_state(ankle_s, 2)
+            on = fsm.in_state(ankle_s, fsm.Ankle.STANCE)
             self.fb[leg] = (ca.if_else(on, fF, 0.0), ca.if_else(on, fV, 0.0), ca.if_else(on, fL, 0.0))
             s_apf = reflex.clip_stim(ca.if_else(on, P["prestim"] + fF + fV + fL, P["prestim"]), P)
             thigh = hip - pitch
@@ -232,10 +232,11 @@ class _Terms:
             he_st, hf_st = reflex.hat_balance(pitch_d, pitch_rate_d, P, leg_load)
             # swing: protraction to thigh_ref1, then (knee state 1 in swing: after maximum knee
             # extension, or landed but not yet flat) retraction to thigh_ref1 - thigh_retract
-            ref = ca.if_else(fsm.in_state(knee_s, 1), P["thigh_ref1"] - P["thigh_retract"], P["thigh_ref1"])
+            ref = ca.if_else(fsm.in_state(knee_s, fsm.Knee.EARLY_STANCE), P["thigh_ref1"] - P["thigh_retract"],
+                             P["thigh_ref1"])
             he_sw, hf_sw = reflex.thigh_swing(delay.delayed(S[f"buf_thigh_{leg}"], thigh),
                                               delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P)
-            stance = fsm.in_state(hip_s, 1)
+            stance = fsm.in_state(hip_s, fsm.Hip.STANCE)
             s_he = reflex.clip_stim(ca.if_else(stance, he_st, he_sw), P)
             s_hf = reflex.clip_stim(ca.if_else(stance, hf_st, hf_sw), P)
             self.stim[leg] = {"APF": s_apf, "HE": s_he, "HF": s_hf}
@@ -341,16 +342,14 @@ def step_function(cfg: SimConfig) -> ca.Function:
                                        ca.logic_and(ready, ca.logic_and(qd[ki] < 0, qd1[ki] >= 0)),
                                        q1[ki] <= P["knee_ref"], ev["loaded_next"])
         hip1 = fsm.hip_next(st[2], ev["foot_flat"], ev["toe_off"])
-        knee_time1 = ca.if_else(fsm.entered(st[1], knee1, 1) + fsm.entered(st[1], knee1, 2)
-                                + fsm.entered(st[1], knee1, 3) + fsm.entered(st[1], knee1, 4) > 0, 0.0, st[4] + dt)
+        knee_time1 = ca.if_else(sum(fsm.entered(st[1], knee1, k) for k in fsm.Knee) > 0, 0.0, st[4] + dt)
         new[f"fsm_{leg}"] = ca.vertcat(ankle1, knee1, hip1, flexed1, knee_time1)
         new[f"loaded_{leg}"] = ca.vertcat(ev["loaded_next"], ev["unloaded_time_next"], ev["swing_time_next"])
-        engage = {"AD": (fsm.entered(st[0], ankle1, 1), fsm.in_state(ankle1, 1)),
-                  "KE": (fsm.entered(st[1], knee1, 1), fsm.in_state(knee1, 1)),
-                  "AKP": (fsm.entered(st[1], knee1, 2), fsm.in_state(knee1, 2)),
-                  "KHA": (fsm.entered(st[1], knee1, 3), fsm.in_state(knee1, 3)),
-                  "KHP": (fsm.entered(st[1], knee1, 4), fsm.in_state(knee1, 4)),
-                  "KF": (fsm.entered(st[1], knee1, 4), fsm.in_state(knee1, 4))}
+        # the state in which each clutch unit engages (Fig. 2)
+        engage_in = {"AD": (st[0], ankle1, fsm.Ankle.LOADING), "KE": (st[1], knee1, fsm.Knee.EARLY_STANCE),
+                     "AKP": (st[1], knee1, fsm.Knee.LATE_STANCE), "KHA": (st[1], knee1, fsm.Knee.EARLY_SWING),
+                     "KHP": (st[1], knee1, fsm.Knee.LATE_SWING), "KF": (st[1], knee1, fsm.Knee.LATE_SWING)}
+        engage = {u: (fsm.entered(s0, s1, k), fsm.in_state(s1, k)) for u, (s0, s1, k) in engage_in.items()}
         modes, locks = [], []
         for k, u in enumerate(mtu.CLUTCH):
             e, active = engage[u.name]
