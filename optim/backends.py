@@ -285,19 +285,26 @@ class DaskBackend(Backend):
                                    "wall_s": time.perf_counter() - t0}, attempts=self.retries + 1)
                 elif time.perf_counter() - t0 > self.timeout_s:
                     del running[fut]
-                    self._restart_worker_of(fut)
-                    fut.cancel()
+                    self._cancel_and_restart(fut)
                     finish(i, {**record_for_failure(self.spec, "timed_out", f"no result within {self.timeout_s:g} s"),
                                "wall_s": self.timeout_s})
+                    now = time.perf_counter()  # the others waited for the restart: their clocks start again
+                    running = {f: (j, now) for f, (j, _) in running.items()}
         return results  # type: ignore[return-value]
 
-    def _restart_worker_of(self, fut) -> None:
+    def _cancel_and_restart(self, fut) -> None:
+        """Cancel ``fut`` (first, so the scheduler does not run it again on the restarted
+        worker), then restart the worker that holds it (best effort: needs a nanny)."""
         try:
             busy = [w for w, keys in self.client.processing().items() if fut.key in keys]
-            if busy:
-                self.client.restart_workers(busy, timeout=60)
-        except Exception:  # best effort: without a nanny the worker keeps its hung thread
-            pass
+        except Exception:
+            busy = []
+        fut.cancel()
+        if busy:
+            try:
+                self.client.restart_workers(busy, timeout=60, raise_for_error=False)
+            except Exception:  # without a nanny the worker keeps its hung thread
+                pass
 
     def close(self) -> None:
         client = getattr(self, "client", None)

@@ -300,3 +300,19 @@ def test_robustness_check_of_an_optimum(reference: Path) -> None:
         store.close()
     assert out["half_step"]["dt"] == 2.5e-4 and out["double_duration"]["duration"] == 1.0
     assert {out[k]["status"] for k in out} <= {"completed", "fell", "blew_up", "error"}
+
+
+@pytest.mark.slow
+def test_dask_hung_task_timed_out_and_worker_restarted() -> None:
+    distributed = pytest.importorskip("distributed")
+    from optim.backends import DaskBackend
+    from optim.problem import ProblemSpec, Scaling
+
+    s = Scaling()
+    spec = ProblemSpec(duration=0.3, fault=(("kind", "hang"), ("below", 0.5 * (s.xl[0] + s.xu[0]))))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        with DaskBackend(spec, cluster.scheduler_address, timeout_s=8.0) as b:
+            hung, ok = b.map([s.xl, s.xu])
+    assert hung["metrics"]["status"] == "timed_out"
+    assert ok["metrics"]["status"] not in ("timed_out", "crashed", "error")
