@@ -1,6 +1,6 @@
 """Benchmark of the optimisation machinery (prints figures).
 
-    python benchmarks/bench_optim.py [--n 40] [--participant WBDS01] [--pop 40]
+    python benchmarks/bench_optim.py [--n 40] [--participant WBDS01] [--pop 40] [--first-walk-budget 2000]
 
 1. Evaluations per second, serial and with 2 local processes, on the same batch of random
    design vectors (the paper's random start; 20-s simulations that end at the fall), after
@@ -12,6 +12,9 @@
 3. Optimiser overhead per generation (pymoo selection/variation/survival, stop rule,
    checkpoint; and the store writes) as a share of the evaluation time, from a short serial
    run with population ``--pop``.
+4. With ``--first-walk-budget N``: evaluations until the first 20-s walk in the speed band,
+   NSGA-II (population 100, 2 processes) from the paper's random start and from a start seeded
+   with the participant's nominal parameter set.
 
 Best of 3 where it is timed, on a shared machine (other processes add noise).
 """
@@ -131,11 +134,44 @@ def optimiser_share(participant: str, pop: int, gens: int = 3) -> dict:
             "optimiser_share": float(np.mean(op / ev)), "store_share": float(np.mean(st / ev))}
 
 
+def first_walk(participant: str, budget: int, pop: int, workers: int = 2) -> dict[str, int | None]:
+    """Evaluations until the first completed 20-s walk in the speed band, for NSGA-II from the
+    paper's random start and from a start seeded with the nominal parameter set (the rest
+    random); None if none within ``budget``."""
+    import json
+
+    from optim.config import parse_config
+    from optim.nsga import run
+    from optim.store import Store
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        nominal = Path(tmp) / "nominal.json"
+        nominal.write_text(json.dumps({}))
+        for name, start in (("random", "random"), ("seeded with the nominal set", [str(nominal)])):
+            cfg = parse_config({"participant": participant, "out": name.split()[0], "seed": 1, "duration": 20.0,
+                                "pop_size": pop, "backend": "processes", "workers": workers, "start": start,
+                                "budget": {"evaluations": budget, "stall_generations": 10**6}}, Path(tmp))
+            run(cfg, out=open(os.devnull, "w"))
+            store = Store(cfg.out)
+            row = store.db.execute("SELECT COUNT(*) FROM evaluations e WHERE e.id <= (SELECT MIN(id) FROM "
+                                   "evaluations WHERE status = 'completed' AND g <= 0)").fetchone()
+            first = store.db.execute("SELECT MIN(id) FROM evaluations WHERE status = 'completed' AND g <= 0"
+                                     ).fetchone()[0]
+            out[name] = int(row[0]) if first is not None else None
+            out[name + " max time walked"] = store.db.execute("SELECT MAX(time_walked) FROM evaluations").fetchone()[0]
+            store.close()
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=40, help="evaluations per timed batch")
     ap.add_argument("--participant", default="WBDS01")
     ap.add_argument("--pop", type=int, default=40, help="population of the optimiser-overhead run")
+    ap.add_argument("--first-walk-budget", type=int, default=0,
+                    help="also run NSGA-II (pop 100, 2 processes) from the random and from the nominal-seeded "
+                         "start until the first 20-s walk in the band, at most this many evaluations each")
     args = ap.parse_args(argv)
     spec = ProblemSpec(participant=args.participant, duration=20.0)
     context(spec).warm_up()
@@ -149,11 +185,20 @@ def main(argv=None) -> None:
           f"of a 20-s walk's chunks ({o['walk20_chunks_ms']:.0f} ms): initial state {o['start_ms']:.1f} ms, "
           f"the rest (checks, records, summary, objectives) {o['rest_ms']:.1f} ms")
     r1, r2 = rates(spec, X)
-    print(f"evaluations/s: serial {r1:.1f}, 2 processes {r2:.1f} (scaling {r2 / r1:.2f}x)")
+    load = os.getloadavg()[0]
+    print(f"evaluations/s: serial {r1:.1f}, 2 processes {r2:.1f} (scaling {r2 / r1:.2f}x; load average "
+          f"{load:.1f} on {os.cpu_count()} cores{' -- shared machine, scaling not meaningful' if load > 1.5 else ''})")
     s = optimiser_share(args.participant, args.pop)
     print(f"per generation (pop {args.pop}, serial): evaluation {s['eval_s']:.2f} s, store writes "
           f"{1e3 * s['store_s']:.1f} ms ({100 * s['store_share']:.2f} %), optimiser {1e3 * s['optimiser_s']:.1f} ms "
           f"({100 * s['optimiser_share']:.2f} % of evaluation)")
+    if args.first_walk_budget:
+        fw = first_walk(args.participant, args.first_walk_budget, 100)
+        for k in ("random", "seeded with the nominal set"):
+            n = fw[k]
+            print(f"first 20-s walk in the band, {k} start: "
+                  + (f"after {n} evaluations" if n else f"none in {args.first_walk_budget} evaluations")
+                  + f" (longest run {fw[k + ' max time walked']:.2f} s)")
 
 
 if __name__ == "__main__":
