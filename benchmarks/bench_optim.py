@@ -173,6 +173,7 @@ def main(argv=None) -> None:
                     help="also run NSGA-II (pop 100, 2 processes) from the random and from the nominal-seeded "
                          "start until the first 20-s walk in the band, at most this many evaluations each")
     args = ap.parse_args(argv)
+    load = os.getloadavg()[0]  # before we add our own
     spec = ProblemSpec(participant=args.participant, duration=20.0)
     context(spec).warm_up()
     X = _batch(spec, args.n)
@@ -185,9 +186,9 @@ def main(argv=None) -> None:
           f"of a 20-s walk's chunks ({o['walk20_chunks_ms']:.0f} ms): initial state {o['start_ms']:.1f} ms, "
           f"the rest (checks, records, summary, objectives) {o['rest_ms']:.1f} ms")
     r1, r2 = rates(spec, X)
-    load = os.getloadavg()[0]
+    busy = " -- shared machine, scaling not meaningful" if load > 0.5 else ""
     print(f"evaluations/s: serial {r1:.1f}, 2 processes {r2:.1f} (scaling {r2 / r1:.2f}x; load average "
-          f"{load:.1f} on {os.cpu_count()} cores{' -- shared machine, scaling not meaningful' if load > 1.5 else ''})")
+          f"{load:.1f} from other processes at the start, on {os.cpu_count()} cores{busy})")
     s = optimiser_share(args.participant, args.pop)
     print(f"per generation (pop {args.pop}, serial): evaluation {s['eval_s']:.2f} s, store writes "
           f"{1e3 * s['store_s']:.1f} ms ({100 * s['store_share']:.2f} %), optimiser {1e3 * s['optimiser_s']:.1f} ms "
