@@ -143,6 +143,7 @@ class ProcessBackend(Backend):
         self._mp = mp.get_context("spawn")
         self._workers = [_Worker(self._mp, spec) for _ in range(self.n_workers)]
         self.restarts = 0
+        self._startup_failures = 0
 
     def _replace(self, k: int) -> None:
         self._workers[k].kill()
@@ -190,6 +191,11 @@ class ProcessBackend(Backend):
                 died = (w.conn in ready or w.proc.sentinel in ready) and not w.proc.is_alive()
                 if died:
                     i = w.task
+                    if not w.ready:
+                        self._startup_failures += 1
+                        if self._startup_failures > 2 + self.retries:
+                            raise RuntimeError(f"evaluation workers die while starting (exit code "
+                                               f"{w.proc.exitcode}); run the serial backend to see why")
                     self._replace(k)
                     if i is not None:
                         if attempts[i] > self.retries:
