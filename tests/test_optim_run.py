@@ -316,3 +316,18 @@ def test_dask_hung_task_timed_out_and_worker_restarted() -> None:
             hung, ok = b.map([s.xl, s.xu])
     assert hung["metrics"]["status"] == "timed_out"
     assert ok["metrics"]["status"] not in ("timed_out", "crashed", "error")
+
+
+def test_resume_extends_a_finished_run_and_refuses_another_problem(reference: Path, tmp_path: Path, capsys) -> None:
+    import shutil
+
+    shutil.copytree(reference, tmp_path / "run")
+    path = _config(tmp_path, budget={"generations": 4})
+    assert main(["--config", str(path), "--resume"]) == 0
+    rows = _rows(tmp_path / "run")
+    assert rows[:18] == _rows(reference) and len(rows) == 24 and rows[-1][0] == 4
+    assert "gen    4" in capsys.readouterr().out
+    path = _config(tmp_path, seed=8, duration=0.6)
+    assert main(["--config", str(path), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "differs" in err and "seed" in err and "duration" in err
