@@ -97,7 +97,7 @@ def _path(name: str, v, base: Path, must_exist: bool) -> Path:
     if not isinstance(v, str) or not v:
         raise ConfigError(f"{name} = {v!r}: must be a file path (string)")
     p = Path(v)
-    p = p if p.is_absolute() else base / p
+    p = (p if p.is_absolute() else base / p).resolve()
     if must_exist and not p.is_file():
         raise ConfigError(f"{name} = {v!r}: no such file ({p})")
     return p

@@ -331,3 +331,13 @@ def test_resume_extends_a_finished_run_and_refuses_another_problem(reference: Pa
     assert main(["--config", str(path), "--resume"]) == 2
     err = capsys.readouterr().err
     assert "differs" in err and "seed" in err and "duration" in err
+
+
+def test_shipped_configs_are_valid() -> None:
+    paths = sorted((ROOT / "optim" / "configs").glob("*.toml"))
+    assert [p.stem for p in paths] == ["WBDS01", "WBDS04", "WBDS05", "WBDS06", "WBDS11", "WBDS18", "WBDS19",
+                                       "WBDS20", "WBDS22"]
+    for p in paths:
+        cfg = load_config(p)
+        assert cfg.participant == p.stem and cfg.out == (ROOT / "runs" / p.stem).resolve()
+        assert cfg.pop_size == 100 and cfg.budget.stall_generations == 10 and cfg.start == ()
