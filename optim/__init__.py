@@ -7,5 +7,6 @@
 * :mod:`optim.store` -- the SQLite run store and checkpoints;
 * :mod:`optim.config` -- run configuration TOML;
 * :mod:`optim.nsga` -- the runner, ``python -m optim.nsga --config run.toml [--resume]``;
-* :mod:`optim.results` -- the paper's optimum, front, archive and run facts.
+* :mod:`optim.results` -- the paper's optimum, front, archive and run facts;
+* :mod:`optim.stiffness` -- re-optimisation of the tendon stiffnesses (Section IV-B, Table IV).
 """
