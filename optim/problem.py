@@ -22,6 +22,9 @@ Objectives (both minimised; :func:`objectives`):
   right leg's mean joint-angle cycle with Winter (1991); ``1`` when there are no two strides
   to average.
 
+As in the paper, surviving the whole simulation beats any fall, even standing still (a 20-s
+stand costs ``COT_CAP``; the band constraint below then asks for speed).
+
 The speed band 1.2-1.35 m/s (:func:`constraint`, one inequality ``G <= 0``) is a **staged
 constraint**: ``G = 0`` for a completed walk inside the band; ``v_err/(v_err + 0.1 m/s)`` in
 (0, 1) for a completed walk outside it (``v_err`` its distance to the band); and ``1 + (the
