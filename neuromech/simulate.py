@@ -78,8 +78,14 @@ class SimResult:
 
     @property
     def fell(self) -> bool:
-        """Backward compatible: ``status == "fell"``."""
+        """Backward compatible: ``status == "fell"`` (a run that blew up or could not start
+        did not fall: test ``completed`` for "walked the whole duration")."""
         return self.status == Status.FELL
+
+    @property
+    def completed(self) -> bool:
+        """``status == "completed"``: the whole duration with finite, physical samples."""
+        return self.status == Status.COMPLETED
 
     def x(self, name: str) -> np.ndarray:
         return self.X[:, self.x_names.index(name)]
