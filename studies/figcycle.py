@@ -1,0 +1,36 @@
+"""Figs. 4-6 over the gait cycle, one file per walking participant plus the representative
+participant's (the first listed whose optimum walks; the paper shows participant 1)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from studies.common import Study, cycles, placeholder_png
+
+
+def build_cycle_figure(study: Study, out: Path, name: str, title: str, draw: Callable) -> list[Path]:
+    """``draw(cycle_stats, path, title)`` for each walker with a gait cycle: ``<name>_<participant>.png``,
+    and ``<name>.png`` for the first of them (a placeholder naming every reason when none)."""
+    out = Path(out)
+    paths, lines, first = [], [], None
+    for e in study.entries():
+        cd, why = cycles(e)
+        if cd is None:
+            lines.append(f"{e.name}: {why}")
+            continue
+        k = cd["angle_hip"].cycles.shape[0]
+        lines.append(f"{e.name}: {k} strides")
+        p = draw(cd, out / f"{name}_{e.name}.png", f"{title}, participant {e.name} ({k} strides)")
+        paths.append(p)
+        if first is None:
+            first = (e, cd, k)
+    main_path = out / f"{name}.png"
+    if first is None:
+        paths.insert(0, placeholder_png(main_path, f"{title}: no participant's optimum walks", lines))
+    else:
+        e, cd, k = first
+        paths.insert(0, draw(cd, main_path, f"{title}, participant {e.name} ({k} strides; representative)"))
+    txt = out / f"{name}.txt"
+    txt.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return [*paths, txt]

@@ -1,0 +1,269 @@
+"""studies/: every table and figure from a hand-built results folder (two participants, short
+re-simulations, one participant missing); tables equal neuromech.report.summarize of the same
+simulation; missing and non-walking participants are n/a with their reason."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optim.results import ARCHIVE_COLUMNS
+
+DURATION = 3.0
+#: a parameter set from a walk search that walks the nominal 80 kg body for a few seconds
+#: (while the model changes it may fall: the tests then check the n/a path instead)
+WALKING = {"APF_f_max": 5200.12, "APF_l_opt": 0.0255813, "APF_k": 1198320.0, "HE_k": 276331.0, "HF_k": 167523.0,
+           "AD_k": 15149.1, "AKP_k": 92679.9, "KE_k": 129793.0, "KF_k": 1397.15, "KHP_k": 3085.26, "KHA_k": 51439.6,
+           "lig_k": 109.439, "lig_angle": -0.389467, "APF_G_F": 3.63641, "APF_G_V": 2.12664, "APF_G_L": 2.97912,
+           "APF_F_thr": 1.67552, "APF_l_thr": 0.238908, "hat_Kp": 4.0774, "hat_Kd": 0.686163, "hat_ref": 0.203721,
+           "thigh_Kp": 4.94237, "thigh_Kd": 0.0171868, "thigh_ref1": 0.873345, "thigh_retract": 0.940096,
+           "ankle_Kp": 9.51987, "ankle_ref": 0.0607666, "knee_ref": 1.36908}
+#: a few values only: WBDS01 falls within the first second with them
+FEW = {"hat_Kp": 3.0, "APF_G_F": 2.0, "knee_ref": 0.9}
+PARTICIPANTS = ("nominal", "WBDS01", "WBDS04")       # WBDS04: no results folder
+
+
+def _write_csv(path: Path, header, rows) -> None:
+    """As optim.results._write_csv: blank for None, floats with 10 significant digits."""
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for r in rows:
+            w.writerow(["" if v is None else (f"{v:.10g}" if isinstance(v, float) else v) for v in r])
+
+
+def _results(folder: Path, name: str, params: dict, seed: int) -> None:
+    """A results folder in the layout optim.results.write_results writes."""
+    d = folder / name
+    d.mkdir(parents=True)
+    (d / "optimum.json").write_text(json.dumps(params, indent=1) + "\n")
+    rng = np.random.default_rng(seed)
+    rows = []
+    for k in range(6):
+        r = [float(v) for v in rng.uniform(0.5, 0.95, 3)]
+        cot = float(rng.uniform(0.18, 0.4))
+        rows.append([k // 3 + 1, k % 3, float(rng.uniform(1.2, 1.35)), cot, cot * 0.8, cot * 0.9, *r,
+                     float(np.mean(r)), cot, 1 - float(np.mean(r)), 36, 25.0])
+    _write_csv(d / "archive.csv", ARCHIVE_COLUMNS, rows)
+    names = list(params)
+    _write_csv(d / "front.csv", (*ARCHIVE_COLUMNS, *names), [rows[0] + list(params.values())])
+    opt = dict(zip(ARCHIVE_COLUMNS, rows[4]), status="completed", time_walked=20.0)
+    run = {"commands": ["python -m optim.nsga --config run.toml"], "seed": seed, "participant": name,
+           "config": {"dt": 0.0005, "duration": 20.0}, "generations": 2, "evaluations": 200, "wall_time_s": 360.0,
+           "stop": "budget", "band_walkers": len(rows), "front_size": 1,
+           "human_net_cot": {"mean": 0.22, "sd": 0.02, "source": "assumed"}, "optimum_rule": "paper", "optimum": opt}
+    (d / "run.json").write_text(json.dumps(run, indent=1) + "\n")
+
+
+@pytest.fixture(scope="module")
+def study_run(tmp_path_factory):
+    """run_all on the hand-built results; returns (results, out, exit status, stdout)."""
+    import contextlib
+    import io
+
+    from studies import run_all
+
+    base = tmp_path_factory.mktemp("studies")
+    results, out = base / "results", base / "out"
+    _results(results, "nominal", WALKING, 1)
+    _results(results, "WBDS01", FEW, 2)
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = run_all.main(["--results", str(results), "--out", str(out), "--duration", str(DURATION),
+                           "--participants", ",".join(PARTICIPANTS)])
+    return results, out, rc, buf.getvalue()
+
+
+def _sim(results: Path, name: str):
+    from neuromech.report import summarize
+    from neuromech.simulate import load_params, simulate
+    from studies.common import body_vector
+
+    res = simulate(load_params(results / name / "optimum.json", body_vector(name)), DURATION)
+    return res, summarize(res)
+
+
+def _table(out: Path, name: str) -> dict:
+    doc = json.loads((out / f"{name}.json").read_text())
+    doc["by_label"] = {}
+    for r in doc["rows"]:
+        doc["by_label"].setdefault(r["label"], r)
+    return doc
+
+
+EXPECTED = ["status", "table1_participants", "table1_parameters", "table1_optimisation", "table2_gait",
+            "table3_energetics", "table4_stiffness", "table4_units", "table4_cot", "efficiency", "cot_models",
+            "soleus", "correlations"]
+
+
+def test_run_all_writes_every_table_and_figure(study_run):
+    from studies.run_all import ITEMS
+
+    _, out, rc, stdout = study_run
+    assert rc == 0, stdout
+    for name in EXPECTED:
+        for ext in ("csv", "md", "json"):
+            assert (out / f"{name}.{ext}").stat().st_size > 0, f"{name}.{ext}"
+    for fig in ("fig3", "fig4", "fig5", "fig6"):
+        assert (out / f"{fig}.png").stat().st_size > 5000, fig
+        assert (out / f"{fig}.txt").is_file()
+    assert (out / "README.md").is_file()
+    # one progress line per item (and the status line)
+    for k, item in enumerate(ITEMS, start=2):
+        assert f"[{k:2d}/{len(ITEMS) + 1}] {item}" in stdout
+    assert "FAILED" not in stdout
+    # CSV and Markdown hold the same rows as the JSON
+    with (out / "table2_gait.csv").open() as fh:
+        rows = list(csv.reader(fh))
+    assert [r[0] for r in rows[1:4]] == list(PARTICIPANTS)
+    assert rows[4][0] == "mean" and rows[5][0] == "sd" and rows[6][0] == "n"
+    md = (out / "table2_gait.md").read_text()
+    assert "mean ± SD" in md and "human" in md and "Winter 1991" in md
+
+
+def test_missing_and_non_walking_participants_are_reported(study_run):
+    results, out, _, stdout = study_run
+    assert "WBDS04" in stdout and "no results folder" in stdout
+    status = _table(out, "status")["by_label"]
+    assert status["WBDS04"]["values"]["state"] == "missing"
+    assert "no results folder" in status["WBDS04"]["note"]
+    _, s01 = _sim(results, "WBDS01")
+    assert s01["status"] != "completed"          # a few values do not make WBDS01 walk
+    assert status["WBDS01"]["values"]["state"] == "not walking"
+    for name in ("table2_gait", "table3_energetics", "cot_models", "efficiency", "soleus", "correlations"):
+        t = _table(out, name)
+        for who in ("WBDS01", "WBDS04"):
+            row = t["by_label"][who]
+            model = {k: v for k, v in row["values"].items() if not k.endswith("_human")}   # WBDS data stay
+            assert all(v is None for v in model.values()), (name, who)
+            assert row["note"], (name, who)
+        assert "does not walk" in t["by_label"]["WBDS01"]["note"]
+        assert "missing" in t["by_label"]["WBDS04"]["note"] or "no results" in t["by_label"]["WBDS04"]["note"]
+        md = (out / f"{name}.md").read_text()
+        assert "n/a" in md
+    # nothing is filled from elsewhere: the falling participant's COT is not in the table,
+    # though summarize defines one for the fall
+    assert s01["cot_J_per_N_m"]["krishnaswamy2011"] is not None
+    assert _table(out, "cot_models")["by_label"]["WBDS01"]["values"]["krishnaswamy2011"] is None
+    # the optimised parameters are the file's, the others n/a
+    par = _table(out, "table1_parameters")["by_label"]
+    assert par["hat_Kp"]["values"]["WBDS01"] == FEW["hat_Kp"]
+    assert par["APF_k"]["values"]["WBDS01"] is None and par["APF_k"]["values"]["WBDS04"] is None
+    assert par["APF_k"]["values"]["nominal"] == pytest.approx(WALKING["APF_k"])
+    # the README index lists every participant's state
+    idx = (out / "README.md").read_text()
+    assert "WBDS04: missing" in idx and "WBDS01: not walking" in idx
+
+
+def _close(a, b):
+    if a is None or b is None:
+        return a is None and b is None
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def test_tables_equal_the_summary_of_the_same_simulation(study_run):
+    results, out, _, _ = study_run
+    res, s = _sim(results, "nominal")
+    state = _table(out, "status")["by_label"]["nominal"]["values"]["state"]
+    walks = s["status"] == "completed"
+    assert state == ("walks" if walks else "not walking")
+
+    def row(name):
+        return _table(out, name)["by_label"]["nominal"]["values"]
+
+    if not walks:
+        assert all(v is None for v in row("table2_gait").values())
+        pytest.skip("the walking parameter set no longer walks the nominal body: n/a path checked")
+    g = row("table2_gait")
+    for key, path in (("speed", "speed_m_s"), ("step_length", "step_length_m"), ("stride_time", "stride_time_s"),
+                      ("stride_length", "stride_length_m"), ("strides", "strides_analysed")):
+        assert _close(g[key], s[path]), key
+    assert _close(g["cot"], s["cot_J_per_N_m"]["krishnaswamy2011"])
+    c = row("cot_models")
+    for m in ("krishnaswamy2011", "umberger2003", "bhargava2004"):
+        assert _close(c[m], s["cot_J_per_N_m"][m]), m
+    r = row("correlations")
+    if s["R"] is not None:
+        for k, v in s["R"].items():
+            assert _close(r[k], v), k
+        assert _close(r["r_mean"], np.mean([s["R"][f"angle_{j}"] for j in ("ankle", "knee", "hip")]))
+    en = s["energetics"]
+    if en is not None:
+        e = row("table3_energetics")
+        tr = en["energy_transfer"]
+        assert _close(e["ankle_knee"], tr["AKP->knee"])
+        assert _close(e["knee_hip"], tr["KHP->hip"] + tr["KHA->hip"])
+        for k in ("FibNet", "FibPos", "FibNeg", "ElaPos", "FibNet_J", "ElaPos_J"):
+            assert _close(e[k], en["fibre_work"][k]), k
+        assert _close(e["recovery"], en["recovery_percent"])
+        assert _close(e["recovery_elastic"], en["recovery_with_elastic_percent"])
+        eff = row("efficiency")
+        for k, v in (en["efficiency"] or {}).items():
+            assert _close(eff[k], v), k
+        so = row("soleus")
+        for k, v in (en["apf_feedback_contributions"] or {}).items():
+            assert _close(so[k], v), k
+    # mean ± SD over the one walking participant: its value, SD undefined
+    st = _table(out, "table2_gait")["mean_sd"]["speed"]
+    assert st["n"] == 1 and _close(st["mean"], s["speed_m_s"]) and st["sd"] is None
+    # Table IV of the same simulation
+    if s["strides_analysed"] >= 1:
+        from optim.stiffness import table_from_simulation
+
+        tab = table_from_simulation(res)
+        units = [r for r in _table(out, "table4_units")["rows"] if r["label"] == "nominal"]
+        assert [u["values"]["unit"] for u in units] == [r.unit for r in tab["rows"]]
+        for u, ref in zip(units, tab["rows"]):
+            assert _close(u["values"]["stiffness_ratio"], ref.stiffness_ratio), ref.unit
+            assert _close(u["values"]["cot_ratio"], ref.cot_ratio), ref.unit
+        assert _close(row("table4_cot")["cot_total"], tab["cot_total"])
+
+
+def test_figures_r_equal_the_summary(study_run):
+    from neuromech import figures
+    from studies.common import Entry, cycles
+
+    results, _, _, _ = study_run
+    res, s = _sim(results, "nominal")
+    if s["R"] is None:
+        pytest.skip("no strides to draw")
+    e = Entry(name="nominal", folder=results / "nominal", state="walks", res=res, summary=s)
+    cd, why = cycles(e)
+    assert why is None
+    for key, v in s["R"].items():
+        tol = 1e-3 if key.startswith("torque") else 1e-9   # Dorschky's N m/kg rounding (test_figures)
+        assert figures.correlation(key, cd[key]) == pytest.approx(v, abs=tol), key
+
+
+def test_fig3_from_the_archive(study_run):
+    from studies.common import Entry, Study
+    from studies.fig3 import panel
+
+    results, out, _, _ = study_run
+    study = Study(results, PARTICIPANTS, duration=DURATION, log=None)
+    e = Entry("nominal", results / "nominal")
+    study.read_files(e)                       # files only, no simulation
+    (label, cot, r, opt), note = panel(e)
+    assert label == "nominal" and cot.size == r.size == 6 and opt == 4     # run.json's optimum = archive row 4
+    with (results / "nominal" / "archive.csv").open() as fh:
+        arch = list(csv.DictReader(fh))
+    assert cot[opt] == pytest.approx(float(arch[4]["cot_krishnaswamy2011"]))
+    txt = (out / "fig3.txt").read_text()
+    assert "nominal: 6 band walkers" in txt and "WBDS04: no results folder" in txt
+
+
+def test_bad_arguments_and_single_scripts(tmp_path, study_run, capsys):
+    from studies import run_all, table2
+
+    results, _, _, _ = study_run
+    assert run_all.main(["--results", str(results), "--out", str(tmp_path), "--only", "table9"]) == 2
+    assert run_all.main(["--results", str(results), "--out", str(tmp_path), "--duration", "-1"]) == 2
+    # a script on its own: the missing participant only, nothing simulated
+    assert table2.main(["--results", str(results), "--out", str(tmp_path), "--participants", "WBDS04"]) == 0
+    doc = _table(tmp_path, "table2_gait")
+    assert doc["mean_sd"]["speed"]["n"] == 0 and doc["by_label"]["WBDS04"]["values"]["speed"] is None
