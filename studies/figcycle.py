@@ -20,8 +20,8 @@ def build_cycle_figure(study: Study, out: Path, name: str, title: str, draw: Cal
             lines.append(f"{e.name}: {why}")
             continue
         k = cd["angle_hip"].cycles.shape[0]
-        lines.append(f"{e.name}: {k} strides")
-        p = draw(cd, out / f"{name}_{e.name}.png", f"{title}, participant {e.name} ({k} strides)")
+        lines.append(f"{e.name}: {k} stride{'s' * (k != 1)}")
+        p = draw(cd, out / f"{name}_{e.name}.png", f"{title}, participant {e.name} ({k} stride{'s' * (k != 1)})")
         paths.append(p)
         if first is None:
             first = (e, cd, k)
@@ -30,7 +30,8 @@ def build_cycle_figure(study: Study, out: Path, name: str, title: str, draw: Cal
         paths.insert(0, placeholder_png(main_path, f"{title}: no participant's optimum walks", lines))
     else:
         e, cd, k = first
-        paths.insert(0, draw(cd, main_path, f"{title}, participant {e.name} ({k} strides; representative)"))
+        paths.insert(0, draw(cd, main_path, f"{title}, participant {e.name} ({k} stride{'s' * (k != 1)}; "
+                                            "representative)"))
     txt = out / f"{name}.txt"
     txt.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return [*paths, txt]

@@ -81,7 +81,7 @@ def parameters_table(study: Study) -> Table:
     specs = [s for s in ALL_PARAMS if s.name in OPTIMISED]
     cols = [Col("unit", "unit"), Col("lower", "lower", ".4g"), Col("upper", "upper", ".4g"),
             Col("nominal", "nominal", ".4g")]
-    cols += [Col(e.name, e.name, ".4g") for e in study.entries()]
+    cols += [Col(f"p:{e.name}", e.name, ".4g") for e in study.entries()]   # "p:" keeps names apart
     cols += [Col("mean", "mean", ".4g"), Col("sd", "SD", ".4g"), Col("n", "n", "d")]
     t = Table("table1_parameters", "Optimised parameters of each participant's optimum (optimum.json)", cols,
               label_header="parameter", aggregate=False)
@@ -91,7 +91,7 @@ def parameters_table(study: Study) -> Table:
         vals = []
         for e in study.entries():
             v = number((e.optimum_values or {}).get(s.name)) if e.state in ("walks", "not_walking") else None
-            row[e.name] = v
+            row[f"p:{e.name}"] = v
             vals.append(v)
         m, sd, n = mean_sd(vals)
         row.update(mean=m, sd=sd, n=n)

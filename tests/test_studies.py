@@ -152,9 +152,12 @@ def test_missing_and_non_walking_participants_are_reported(study_run):
     assert _table(out, "cot_models")["by_label"]["WBDS01"]["values"]["krishnaswamy2011"] is None
     # the optimised parameters are the file's, the others n/a
     par = _table(out, "table1_parameters")["by_label"]
-    assert par["hat_Kp"]["values"]["WBDS01"] == FEW["hat_Kp"]
-    assert par["APF_k"]["values"]["WBDS01"] is None and par["APF_k"]["values"]["WBDS04"] is None
-    assert par["APF_k"]["values"]["nominal"] == pytest.approx(WALKING["APF_k"])
+    assert par["hat_Kp"]["values"]["p:WBDS01"] == FEW["hat_Kp"]
+    assert par["APF_k"]["values"]["p:WBDS01"] is None and par["APF_k"]["values"]["p:WBDS04"] is None
+    assert par["APF_k"]["values"]["p:nominal"] == pytest.approx(WALKING["APF_k"])
+    from neuromech.params import ALL_PARAMS
+
+    assert par["APF_k"]["values"]["nominal"] == next(s.nominal for s in ALL_PARAMS if s.name == "APF_k")
     # the README index lists every participant's state
     idx = (out / "README.md").read_text()
     assert "WBDS04: missing" in idx and "WBDS01: not walking" in idx
