@@ -461,10 +461,13 @@ def analysed_strides(res) -> np.ndarray:
     return hs[2:] if len(hs) >= 5 else hs
 
 
-def cycles(e: Entry) -> tuple[dict | None, str | None]:
-    """``(cycle statistics of neuromech.figures.cycle_data, reason)`` over the analysed strides."""
+def cycles(e: Entry, study: Study | None = None) -> tuple[dict | None, str | None]:
+    """``(cycle statistics of neuromech.figures.cycle_data, reason)`` over the analysed strides
+    (cached in ``study`` when given)."""
     if not e.walks:
         return None, e.reason
+    if study is not None:
+        return study.cached(f"cycles:{e.name}", lambda: cycles(e))
     from neuromech.figures import cycle_data
     from neuromech.report import valid_part
 

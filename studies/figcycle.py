@@ -15,7 +15,7 @@ def build_cycle_figure(study: Study, out: Path, name: str, title: str, draw: Cal
     out = Path(out)
     paths, lines, first = [], [], None
     for e in study.entries():
-        cd, why = cycles(e)
+        cd, why = cycles(e, study)
         if cd is None:
             lines.append(f"{e.name}: {why}")
             continue

@@ -47,17 +47,21 @@ def status_table(study: Study) -> Table:
             Col("files", "result files present", aggregate=False), Col("sim_wall_s", "simulation wall time [s]", ".2f")]
     t = Table("status", f"Participants: committed results and their {study.duration:g} s re-simulation", cols,
               aggregate=False)
+    from optim.problem import SPEED_BAND
     from studies.common import RESULT_FILES
 
     for e in study.entries():
         s = e.summary or {}
         present = [f for f in RESULT_FILES if (e.folder / f).is_file()]
+        v = s.get("speed_m_s")
+        band = ([f"speed {v:.3f} m/s outside the optimiser's band {SPEED_BAND[0]:g}-{SPEED_BAND[1]:g} m/s"]
+                if e.walks and v is not None and not SPEED_BAND[0] <= v <= SPEED_BAND[1] else [])
         t.add(e.name, {"state": e.state.replace("_", " "), "time_walked": s.get("time_walked_s"),
                        "speed": s.get("speed_m_s") if e.walks else None,
                        "strides": s.get("strides_analysed") if e.walks else None,
                        "files": ", ".join(present) or "none",
                        "sim_wall_s": e.sim_wall_s if e.res is not None else None},
-              "; ".join([x for x in [e.reason, *e.file_notes.values()] if x]) or None)
+              "; ".join([x for x in [e.reason, *band, *e.file_notes.values()] if x]) or None)
     t.notes = [f"results folder: {study.results}", f"duration: {study.duration:g} s"]
     return t
 

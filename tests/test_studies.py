@@ -98,7 +98,7 @@ def _table(out: Path, name: str) -> dict:
 
 EXPECTED = ["status", "table1_participants", "table1_parameters", "table1_optimisation", "table2_gait",
             "table3_energetics", "table4_stiffness", "table4_units", "table4_cot", "efficiency", "cot_models",
-            "soleus", "correlations"]
+            "soleus", "correlations", "fig6_peaks"]
 
 
 def test_run_all_writes_every_table_and_figure(study_run):
@@ -270,3 +270,13 @@ def test_bad_arguments_and_single_scripts(tmp_path, study_run, capsys):
     assert table2.main(["--results", str(results), "--out", str(tmp_path), "--participants", "WBDS04"]) == 0
     doc = _table(tmp_path, "table2_gait")
     assert doc["mean_sd"]["speed"]["n"] == 0 and doc["by_label"]["WBDS04"]["values"]["speed"] is None
+
+
+def test_fig6_peaks_of_a_periodic_curve():
+    from studies.fig6 import peaks
+
+    pct = np.linspace(0, 100, 101)
+    curve = np.sin(2 * np.pi * (pct - 20) / 50) + 0.1 * np.sin(2 * np.pi * pct / 100)
+    p = peaks(pct, curve)
+    assert len(p) == 2 and p[0] == pytest.approx(32, abs=2) and p[1] == pytest.approx(82, abs=2)
+    assert peaks(pct, np.zeros_like(pct)) == []
