@@ -73,7 +73,9 @@ def knee_next(state, swing_flexed, heel_strike, toe_off, max_flexion, max_extens
 
     ``max_flexion``/``max_extension``: the knee velocity changed sign this step (flexing to
     extending / extending to flexing); ``below_ref``: knee angle <= knee_ref; ``in_contact``:
-    the foot is in (debounced) ground contact, required for 1 -> 2.
+    the foot is in (debounced) ground contact, required for 1 -> 2 (the walker also requires
+    ``knee_refractory`` seconds since heel strike, so the impact's jitter is not the stance
+    flexion peak).
     """
     K = Knee
     in_stance_1 = ca.logic_and(_is(state, K.EARLY_STANCE), in_contact > 0.5)
@@ -90,13 +92,14 @@ def knee_next(state, swing_flexed, heel_strike, toe_off, max_flexion, max_extens
     return s, flexed
 
 
-def foot_contact(loaded, off_time, swing_time, raw_loaded, dt, debounce, swing_min=0.0):
+def foot_contact(loaded, off_time, phase_time, raw_loaded, dt, debounce, swing_min=0.0):
     """Debounced foot contact.
 
-    Returns ``(heel_strike, toe_off, loaded_next, off_time_next, swing_time_next)``.
-    ``raw_loaded``: the foot's load exceeds the threshold at this step.  A heel strike is the
-    first loaded step of a foot in swing once it has been in swing (``swing_time``, s since
-    toe off) for ``swing_min`` s; a touchdown earlier in swing is a scuff and fires nothing (if
+    Returns ``(heel_strike, toe_off, loaded_next, off_time_next, phase_time_next)``.
+    ``raw_loaded``: the foot's load exceeds the threshold at this step; ``phase_time``: time (s)
+    since the last heel strike (in stance) or toe off (in swing).  A heel strike is the
+    first loaded step of a foot in swing once it has been in swing for ``swing_min`` s; a
+    touchdown earlier in swing is a scuff and fires nothing (if
     the foot is still loaded when ``swing_min`` is reached, the heel strike fires then).  A toe
     off needs ``debounce`` seconds of continuous unloading (``off_time`` counts them), so a foot
     bouncing on the stiff contact does not toggle the state machines (our additions; detection
@@ -104,11 +107,11 @@ def foot_contact(loaded, off_time, swing_time, raw_loaded, dt, debounce, swing_m
     """
     off_next = ca.if_else(raw_loaded, 0.0, off_time + dt)
     was = loaded > 0.5
-    heel_strike = ca.logic_and(ca.logic_and(ca.logic_not(was), raw_loaded), swing_time >= swing_min - 1e-12)
+    heel_strike = ca.logic_and(ca.logic_and(ca.logic_not(was), raw_loaded), phase_time >= swing_min - 1e-12)
     toe_off = ca.logic_and(was, off_next >= debounce - 1e-12)
     loaded_next = ca.if_else(toe_off, 0.0, ca.if_else(heel_strike, 1.0, loaded))
-    swing_next = ca.if_else(loaded_next > 0.5, 0.0, swing_time + dt)
-    return heel_strike, toe_off, loaded_next, off_next, swing_next
+    phase_next = ca.if_else(ca.logic_or(heel_strike, toe_off), 0.0, phase_time + dt)
+    return heel_strike, toe_off, loaded_next, off_next, phase_next
 
 
 def hip_next(state, foot_flat, toe_off):

@@ -19,9 +19,10 @@ def _states(res, machine: str, leg: str) -> np.ndarray:
 
 
 def heel_strikes(res, leg: str = "r") -> np.ndarray:
-    """Sample indices where the ankle machine enters state 1 (heel strike)."""
+    """Sample indices where the ankle machine leaves swing (state 3): a heel strike (a landing
+    on the ball may pass through state 1 between two recorded samples)."""
     a = _states(res, "ankle", leg)
-    return np.flatnonzero((a[1:] == 1) & (a[:-1] != 1)) + 1
+    return np.flatnonzero((a[1:] != 3) & (a[:-1] == 3)) + 1
 
 
 def stride_sequences(res, leg: str = "r") -> dict[str, list[tuple[int, ...]]]:
@@ -42,11 +43,14 @@ def stride_sequences(res, leg: str = "r") -> dict[str, list[tuple[int, ...]]]:
 def spurious_strides(res, leg: str = "r") -> dict[str, int]:
     """Number of complete strides in which a machine did not run its Fig. 2 cycle exactly once.
 
-    The hip machine's cycle starts in swing (2) at heel strike, enters stance (1) at foot flat
-    and returns to swing (2) at toe off: ``(2, 1, 2)``; the knee's ``(1, 2, 3, 4)``, ankle's
-    ``(1, 2, 3)``."""
-    want = {"ankle": (1, 2, 3), "knee": (1, 2, 3, 4), "hip": (2, 1, 2)}
+    From heel strike to heel strike: the ankle runs ``(1, 2, 3)``; the hip starts in swing (2),
+    enters stance (1) at foot flat and returns to swing at toe off: ``(2, 1, 2)``; the knee is in
+    state 1 at heel strike (entered at maximum extension in late swing) and runs
+    ``(1, 2, 3, 4, 1)`` -- a stride that lands before maximum swing extension, so that the heel
+    strike's safety transition moves the knee to 1, shows ``(1, 2, 3, 4)`` and counts here."""
+    want = {"ankle": (1, 2, 3), "knee": (1, 2, 3, 4, 1), "hip": (2, 1, 2)}
     seqs = stride_sequences(res, leg)
+    seqs["ankle"] = [s if s[0] == 1 else (1, *s) for s in seqs["ankle"]]  # state 1 between samples
     return {m: sum(1 for s in seqs[m] if s != want[m]) for m in want}
 
 

@@ -165,8 +165,8 @@ def initial_state(p: np.ndarray, cfg: SimConfig, speed: float = 1.3, stride_time
     fsm_init = {"r": (3.0, 4.0, 2.0, 1.0, 1.0), "l": (2.0, 2.0, 1.0, 0.0, 1.0)}
     for li, leg in enumerate(LEGS):
         x[L[f"fsm_{leg}"]] = fsm_init[leg]
-        # loaded flag, unloaded time, swing time (the right foot is in late swing)
-        x[L[f"loaded_{leg}"]] = (1.0, 0.0, 0.0) if leg == "l" else (0.0, 1.0, 1.0)
+        # loaded flag, unloaded time, time since heel strike / toe off (right: late swing, left: late stance)
+        x[L[f"loaded_{leg}"]] = (1.0, 0.0, 0.5) if leg == "l" else (0.0, 1.0, 1.0)
         x[L[f"anchor_{leg}"]] = cpos[4 * li: 4 * li + 4: 2]
         ang = q[LEG_Q[leg]]
         lce, act = [], []

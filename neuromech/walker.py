@@ -100,7 +100,7 @@ def state_layout(cfg: SimConfig) -> Layout:
         L.add(f"fsm_{leg}", 5, ["-", "-", "-", "-", "s"], [f"fsm_ankle_{leg}", f"fsm_knee_{leg}", f"fsm_hip_{leg}",
                                                        f"knee_swing_flexed_{leg}", f"knee_state_time_{leg}"])
         L.add(f"loaded_{leg}", 3, ["-", "s", "s"], [f"foot_loaded_{leg}", f"foot_unloaded_time_{leg}",
-                                                    f"foot_swing_time_{leg}"])
+                                                    f"foot_phase_time_{leg}"])
         for sig, unit in (("apf_F", "N"), ("apf_v", "m/s"), ("apf_l", "m")):
             L.add(f"buf_{sig}_{leg}", cfg.n_ankle, unit)
         L.add(f"buf_thigh_{leg}", cfg.n_hip, "rad")
@@ -244,12 +244,12 @@ class _Terms:
             # contact events (loads at step n)
             heel_l = self.fy[(leg, "heel")] > thr
             ball_l = self.fy[(leg, "ball")] > thr
-            hs, to, loaded1, off1, swing1 = fsm.foot_contact(
+            hs, to, loaded1, off1, phase1 = fsm.foot_contact(
                 S[f"loaded_{leg}"][0], S[f"loaded_{leg}"][1], S[f"loaded_{leg}"][2], ca.logic_or(heel_l, ball_l),
                 cfg.dt, P["event_debounce"], P["swing_min"])
             # foot flat: the ball loaded while the foot is in contact (a landing on the ball is
             # foot flat at once)
-            self.events[leg] = dict(loaded_next=loaded1, unloaded_time_next=off1, swing_time_next=swing1,
+            self.events[leg] = dict(loaded_next=loaded1, unloaded_time_next=off1, phase_time_next=phase1,
                                     heel_strike=hs, toe_off=to, foot_flat=ca.logic_and(ball_l, loaded1 > 0.5))
             self.tau_parts[leg] = t_leg
         self.tau = ca.vertcat(*tau)
@@ -340,11 +340,13 @@ def step_function(cfg: SimConfig) -> ca.Function:
         knee1, flexed1 = fsm.knee_next(st[1], st[3], ev["heel_strike"], ev["toe_off"],
                                        ca.logic_and(ready, ca.logic_and(qd[ki] > 0, qd1[ki] <= 0)),
                                        ca.logic_and(ready, ca.logic_and(qd[ki] < 0, qd1[ki] >= 0)),
-                                       q1[ki] <= P["knee_ref"], ev["loaded_next"])
+                                       q1[ki] <= P["knee_ref"],
+                                       ca.logic_and(ev["loaded_next"] > 0.5,
+                                                    ev["phase_time_next"] >= P["knee_refractory"]))
         hip1 = fsm.hip_next(st[2], ev["foot_flat"], ev["toe_off"])
         knee_time1 = ca.if_else(sum(fsm.entered(st[1], knee1, k) for k in fsm.Knee) > 0, 0.0, st[4] + dt)
         new[f"fsm_{leg}"] = ca.vertcat(ankle1, knee1, hip1, flexed1, knee_time1)
-        new[f"loaded_{leg}"] = ca.vertcat(ev["loaded_next"], ev["unloaded_time_next"], ev["swing_time_next"])
+        new[f"loaded_{leg}"] = ca.vertcat(ev["loaded_next"], ev["unloaded_time_next"], ev["phase_time_next"])
         # the state in which each clutch unit engages (Fig. 2)
         engage_in = {"AD": (st[0], ankle1, fsm.Ankle.LOADING), "KE": (st[1], knee1, fsm.Knee.EARLY_STANCE),
                      "AKP": (st[1], knee1, fsm.Knee.LATE_STANCE), "KHA": (st[1], knee1, fsm.Knee.EARLY_SWING),

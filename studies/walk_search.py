@@ -12,7 +12,8 @@ Cost of one simulation (lower is better; a fall always costs more than a complet
   ``3 + 2 (1 - t/T) + band(v) + 0.5 (1 - R)``
 * walked T s at speed v (over its second half), net COT c, mean R of the right leg's hip, knee
   and ankle angles against Winter 1991 (eq. 14, strides of the second half):
-  ``min(2.9, 5 band(v) + 0.1 c + 0.5 (1 - R))``
+  and :func:`mechanism_penalty` m (0 when the paper's gait cycle is there):
+  ``min(2.9, 5 band(v) + 0.1 c + 0.5 (1 - R) + 0.5 m)``
 
 with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  Parameters are searched in
 [0, 1] per bound, log-scaled where the upper bound is 10x the lower or more.  A checkpoint
@@ -103,7 +104,8 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     x = res.x("x")
     t_end = float(res.t_end)
     d = float(x[-1] - x[0])
-    fell = bool(res.fell) or not np.isfinite(d)
+    # anything but a completed run (fell, blew up, infeasible start, timed out) is a failure
+    fell = getattr(res, "status", "fell" if res.fell else "completed") != "completed" or not np.isfinite(d)
     P = dict(zip(PARAM_NAMES, p))
     mass = P["m_hat"] + 2 * (P["m_thigh"] + P["m_shank"] + P["m_foot"])
     if fell:
@@ -116,8 +118,39 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     e = sum(res.x(n) for n in res.x_names if n.startswith("E_met_kr_"))
     cot = float((e[-1] - e[half]) / (mass * P["g"] * (x[-1] - x[half]))) if x[-1] > x[half] else 10.0
     r_mean = _r_mean(res, res.t[half])
-    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + 0.5 * (1.0 - r_mean))
-    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean}
+    mech = mechanism_penalty(res, res.t[half])
+    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + 0.5 * (1.0 - r_mean) + 0.5 * mech)
+    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech}
+
+
+def mechanism_penalty(res, t_from: float) -> float:
+    """0 when the paper's gait cycle is there (after ``t_from``, both legs): every stride runs
+    the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force feedback
+    below 0.05 F_max on average before 30 % of the cycle (penalty: 2 x the excess), push-off of
+    at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded within
+    30-65 % of the cycle (0.2).  Averaged over the legs; 2 where it cannot be measured."""
+    import dataclasses
+
+    from neuromech import mechanisms as M
+
+    k = res.t >= t_from
+    h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
+    pen = []
+    try:
+        for leg in ("r", "l"):
+            n = len(M.heel_strikes(h, leg)) - 1
+            if n < 2:
+                return 2.0
+            sp = M.spurious_strides(h, leg)
+            p = max(sp.values()) / n
+            p += 2.0 * max(0.0, M.soleus_feedback(h, leg)["force_mean_before_30pct"] - 0.05)
+            p += 0.0 if M.push_off(h, leg)["plantarflexion_rad"] >= 0.1 else 0.5
+            lig = M.ligament_engagement(h, leg)
+            p += 0.0 if lig["first_pct"] is not None and 30 <= lig["first_pct"] <= 65 else 0.2
+            pen.append(p)
+    except Exception:
+        return 2.0
+    return float(np.mean(pen))
 
 
 def evaluate(args) -> tuple[float, list]:
