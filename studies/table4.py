@@ -34,6 +34,8 @@ def solve(study: Study, e) -> tuple[dict | None, str | None]:
             tab = table_from_simulation(e.res)
         except ValueError as exc:
             return None, f"no mean cycle: {exc}"
+        except RuntimeError as exc:       # CasADi/Ipopt errors other than a failed solve
+            return None, f"re-optimisation failed: {exc}"
         tab["wall_s"] = time.perf_counter() - t0
         return tab, None
 

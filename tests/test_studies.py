@@ -25,7 +25,8 @@ WALKING = {"APF_f_max": 5200.12, "APF_l_opt": 0.0255813, "APF_k": 1198320.0, "HE
            "ankle_Kp": 9.51987, "ankle_ref": 0.0607666, "knee_ref": 1.36908}
 #: a few values only: WBDS01 falls within the first second with them
 FEW = {"hat_Kp": 3.0, "APF_G_F": 2.0, "knee_ref": 0.9}
-PARTICIPANTS = ("nominal", "WBDS01", "WBDS04")       # WBDS04: no results folder
+#: WBDS04: no results folder; WBDS05: an optimum.json out of bounds and no other file
+PARTICIPANTS = ("nominal", "WBDS01", "WBDS04", "WBDS05")
 
 
 def _write_csv(path: Path, header, rows) -> None:
@@ -72,6 +73,8 @@ def study_run(tmp_path_factory):
     results, out = base / "results", base / "out"
     _results(results, "nominal", WALKING, 1)
     _results(results, "WBDS01", FEW, 2)
+    (results / "WBDS05").mkdir()
+    (results / "WBDS05" / "optimum.json").write_text(json.dumps({"APF_k": -1.0}))
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         rc = run_all.main(["--results", str(results), "--out", str(out), "--duration", str(DURATION),
@@ -120,8 +123,9 @@ def test_run_all_writes_every_table_and_figure(study_run):
     # CSV and Markdown hold the same rows as the JSON
     with (out / "table2_gait.csv").open() as fh:
         rows = list(csv.reader(fh))
-    assert [r[0] for r in rows[1:4]] == list(PARTICIPANTS)
-    assert rows[4][0] == "mean" and rows[5][0] == "sd" and rows[6][0] == "n"
+    k = len(PARTICIPANTS)
+    assert [r[0] for r in rows[1:k + 1]] == list(PARTICIPANTS)
+    assert [r[0] for r in rows[k + 1:k + 4]] == ["mean", "sd", "n"]
     md = (out / "table2_gait.md").read_text()
     assert "mean ± SD" in md and "human" in md and "Winter 1991" in md
 
@@ -135,9 +139,11 @@ def test_missing_and_non_walking_participants_are_reported(study_run):
     _, s01 = _sim(results, "WBDS01")
     assert s01["status"] != "completed"          # a few values do not make WBDS01 walk
     assert status["WBDS01"]["values"]["state"] == "not walking"
+    assert status["WBDS05"]["values"]["state"] == "invalid" and "APF_k" in status["WBDS05"]["note"]
+    assert "archive.csv missing" in status["WBDS05"]["note"]
     for name in ("table2_gait", "table3_energetics", "cot_models", "efficiency", "soleus", "correlations"):
         t = _table(out, name)
-        for who in ("WBDS01", "WBDS04"):
+        for who in ("WBDS01", "WBDS04", "WBDS05"):
             row = t["by_label"][who]
             model = {k: v for k, v in row["values"].items() if not k.endswith("_human")}   # WBDS data stay
             assert all(v is None for v in model.values()), (name, who)
@@ -258,6 +264,7 @@ def test_fig3_from_the_archive(study_run):
     assert cot[opt] == pytest.approx(float(arch[4]["cot_krishnaswamy2011"]))
     txt = (out / "fig3.txt").read_text()
     assert "nominal: 6 band walkers" in txt and "WBDS04: no results folder" in txt
+    assert "WBDS05" in txt and "archive.csv missing" in txt
 
 
 def test_bad_arguments_and_single_scripts(tmp_path, study_run, capsys):
