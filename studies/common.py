@@ -491,6 +491,15 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
     return ap
 
 
+def parse(ap: argparse.ArgumentParser, argv) -> argparse.Namespace | int:
+    """Parsed arguments, or the exit status argparse chose (2 for a bad argument, 0 for --help)
+    so that every ``main(argv)`` returns an int instead of raising SystemExit."""
+    try:
+        return ap.parse_args(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 2
+
+
 def study_from_args(args, log=print) -> Study:
     names = [s.strip() for s in str(args.participants).split(",") if s.strip()]
     return Study(args.results, names, duration=args.duration, timeout=args.timeout, log=log)
@@ -501,7 +510,9 @@ def script_main(prog: str, description: str, build: Callable[[Study, Path], list
     """Entry point of one study script: parse, build, print the files written.  Exit status 2
     on bad arguments, 0 otherwise (missing participants are reported in the files)."""
     ap = parser(prog, description)
-    args = ap.parse_args(argv)
+    args = parse(ap, argv)
+    if isinstance(args, int):
+        return args
     try:
         study = study_from_args(args)
     except ValueError as exc:

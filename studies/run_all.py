@@ -35,7 +35,7 @@ import time
 import traceback
 from pathlib import Path
 
-from studies.common import Col, Study, Table, parser, study_from_args
+from studies.common import Col, Study, Table, parse, parser, study_from_args
 
 ITEMS = ("table1", "table2", "table3", "table4", "efficiency", "cot_models", "soleus", "correlations",
          "fig3", "fig4", "fig5", "fig6")
@@ -114,7 +114,9 @@ def main(argv=None) -> int:
     ap = parser("python -m studies.run_all", "Every table and figure of the study from the committed results.")
     ap.add_argument("--only", default=None, help=f"comma-separated items (default all: {','.join(ITEMS)})")
     ap.add_argument("--strict", action="store_true", help="exit status 1 unless every participant walks")
-    args = ap.parse_args(argv)
+    args = parse(ap, argv)
+    if isinstance(args, int):
+        return args
     items = ITEMS if args.only is None else tuple(s.strip() for s in args.only.split(",") if s.strip())
     bad = [i for i in items if i not in ITEMS]
     if bad or not items:

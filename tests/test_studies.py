@@ -273,6 +273,8 @@ def test_bad_arguments_and_single_scripts(tmp_path, study_run, capsys):
     results, _, _, _ = study_run
     assert run_all.main(["--results", str(results), "--out", str(tmp_path), "--only", "table9"]) == 2
     assert run_all.main(["--results", str(results), "--out", str(tmp_path), "--duration", "-1"]) == 2
+    assert run_all.main(["--duration", "abc"]) == 2 and table2.main(["--bogus"]) == 2
+    assert run_all.main(["--help"]) == 0
     # a script on its own: the missing participant only, nothing simulated
     assert table2.main(["--results", str(results), "--out", str(tmp_path), "--participants", "WBDS04"]) == 0
     doc = _table(tmp_path, "table2_gait")
