@@ -15,6 +15,8 @@ Example ``run.toml`` (every key but ``out`` optional; relative paths are relativ
     retries = 2                 # a task whose worker died is retried this often
     params = "fixed.json"       # {name: value} for the non-optimised parameters
     start = "random"            # or a list of parameter JSON files seeding the first generation
+    start_sigma = 0.0           # > 0: the rest of the first generation are Gaussian perturbations
+                                # of the seeds (SD in the [0, 1] search scale), not random
 
     [budget]                    # the run stops at the first rule met
     stall_generations = 10      # the paper's rule: no new Pareto-optimal solution for this many
@@ -63,6 +65,7 @@ class RunConfig:
     retries: int = 2
     params: Path | None = None
     start: tuple[Path, ...] = ()          # empty: random initial population
+    start_sigma: float = 0.0              # > 0: perturbations of the seeds fill the first generation
     eval_delay_s: float = 0.0
     budget: Budget = Budget()
     source: Path | None = None
@@ -74,7 +77,7 @@ class RunConfig:
 
 
 TOP_KEYS = ("participant", "out", "seed", "duration", "dt", "pop_size", "backend", "workers", "scheduler",
-            "timeout_s", "retries", "params", "start", "eval_delay_s", "budget")
+            "timeout_s", "retries", "params", "start", "start_sigma", "eval_delay_s", "budget")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s")
 
 
@@ -166,6 +169,10 @@ def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) 
             kw["start"] = tuple(_path("start", s, base, True) for s in v)
         else:
             raise ConfigError(f"start = {v!r}: allowed values 'random' or a non-empty list of parameter JSON files")
+    if "start_sigma" in doc:
+        kw["start_sigma"] = _float("start_sigma", doc["start_sigma"], 0.0, 1.0)
+        if kw["start_sigma"] > 0 and not kw.get("start"):
+            raise ConfigError("start_sigma > 0: allowed only with start = a list of parameter JSON files to perturb")
     if "eval_delay_s" in doc:
         kw["eval_delay_s"] = _float("eval_delay_s", doc["eval_delay_s"], 0.0, 60.0)
     if "budget" in doc:

@@ -134,7 +134,12 @@ def _initial_sampling(cfg: RunConfig, problem: WalkingProblem):
     seeded = [problem.encode_params(read_param_file(f)) for f in cfg.start]
     rng = np.random.default_rng([cfg.seed, 1])
     n_rand = cfg.pop_size - len(seeded)
-    rand = problem.xl + rng.random((n_rand, problem.n_var)) * (problem.xu - problem.xl)
+    if cfg.start_sigma > 0:  # perturbations of the seeds, in turn, clipped to the bounds
+        base = np.array([seeded[i % len(seeded)] for i in range(n_rand)]).reshape(n_rand, problem.n_var)
+        noise = rng.normal(0.0, cfg.start_sigma, (n_rand, problem.n_var)) * (problem.xu - problem.xl)
+        rand = np.clip(base + noise, problem.xl, problem.xu)
+    else:
+        rand = problem.xl + rng.random((n_rand, problem.n_var)) * (problem.xu - problem.xl)
     return np.vstack([np.array(seeded), rand]) if n_rand else np.array(seeded)
 
 

@@ -67,7 +67,10 @@ def _body(name: str) -> np.ndarray | None:
         else:
             from eom.participant import body_params, load_participant, participant_file
 
-            src = participant_file(int(name[1:])) if name.startswith("p") and name[1:].isdigit() else name
+            if name.startswith("p") and name[1:].isdigit():
+                src = participant_file(int(name[1:]))
+            else:
+                src = name if name.endswith(".toml") else participant_file(name)
             _BODIES[name] = body_params(load_participant(src))
     return _BODIES[name]
 
@@ -230,3 +233,39 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def scale_values(values: dict, body_from: str, body_to: str) -> dict:
+    """Optimisation parameters of a walker found for ``body_from`` scaled to ``body_to`` by
+    dimensional analysis (mass m, standing hip height L, g fixed): forces and linear stiffnesses
+    k ~ m g / L (tendons), APF F_max ~ m g, APF l_opt ~ L, ligament (N m/rad) ~ m g L; the stance
+    HAT gains drive muscles whose torque capacity does not scale, so ~ m L; the swing thigh gains
+    likewise ~ m L^2 (the leg's inertia); the swing ankle PD (N m/rad) ~ m L^2; angles and the
+    soleus reflex gains (on normalised signals) unchanged.  A starting point, not a result."""
+    from eom.params import standing_hip_height, total_mass
+
+    def ml(body):
+        P = dict(zip(PARAM_NAMES, nominal_params(_body(body))))
+        return total_mass(P), standing_hip_height(P)
+
+    (m0, l0), (m1, l1) = ml(body_from), ml(body_to)
+    rm, rl = m1 / m0, l1 / l0
+    out = dict(values)
+    for name, v in values.items():
+        if name.endswith("_k") and name != "lig_k":
+            f = rm / rl
+        elif name == "APF_f_max":
+            f = rm
+        elif name == "APF_l_opt":
+            f = rl
+        elif name == "lig_k":
+            f = rm * rl
+        elif name in ("hat_Kp", "hat_Kd"):
+            f = rm * rl
+        elif name in ("thigh_Kp", "thigh_Kd", "ankle_Kp"):
+            f = rm * rl * rl
+        else:
+            f = 1.0
+        spec = SPECS[OPTIMISED.index(name)]
+        out[name] = float(np.clip(v * f, spec.lower, spec.upper))
+    return out

@@ -166,6 +166,8 @@ BAD = [
     ({"budget": {"generation": 3}}, "budget.generation"),
     ({"budget": {"time_s": 0}}, "budget.time_s"),
     ({"population": 10}, "population"),
+    ({"start_sigma": 0.1}, "start_sigma"),
+    ({"start_sigma": -0.1}, "start_sigma"),
 ]
 
 
@@ -287,6 +289,27 @@ def test_seeded_start_and_fixed_params(tmp_path: Path) -> None:
         store.close()
     ctx = Context(ProblemSpec(participant="WBDS01", fixed=(("ankle_Kd", 0.7),)))
     assert ctx.base[PARAM_INDEX["ankle_Kd"]] == 0.7
+
+
+def test_seeded_start_with_sigma_perturbs_the_seed(tmp_path: Path) -> None:
+    """start_sigma > 0: the first generation is the seed and Gaussian perturbations of it (in the
+    [0, 1] search scale), all inside the bounds and close to the seed, not uniformly random."""
+    from optim.problem import ProblemSpec, WalkingProblem
+
+    seed_file = tmp_path / "seed.json"
+    seed_file.write_text(json.dumps({"APF_k": 250000.0, "hat_Kp": 2.5, "knee_ref": 0.5}))
+    cfg = load_config(_config(tmp_path, start=["seed.json"], start_sigma=0.02, budget={"generations": 1}))
+    from optim.nsga import _initial_sampling
+
+    problem = WalkingProblem(ProblemSpec(participant="WBDS01"))
+    X = _initial_sampling(cfg, problem)
+    x0 = problem.encode_params({"APF_k": 250000.0, "hat_Kp": 2.5, "knee_ref": 0.5})
+    assert X.shape == (cfg.pop_size, problem.n_var)
+    np.testing.assert_array_equal(X[0], x0)
+    span = problem.xu - problem.xl
+    dev = np.abs(X[1:] - x0) / span
+    assert np.all(X >= problem.xl) and np.all(X <= problem.xu)
+    assert 0.0 < np.median(dev) < 0.05 and np.all(np.any(X[1:] != x0, axis=1))
 
 
 @pytest.mark.slow
