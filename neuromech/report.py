@@ -346,17 +346,21 @@ def _install(tmp: Path, out_dir: Path) -> None:
         os.rename(tmp, out_dir)
         return
     names = {p.name for p in out_dir.iterdir()}
-    if names <= set(OUTPUT_FILES) and all((out_dir / n).is_file() for n in names):
+    if names and names <= set(OUTPUT_FILES) and all((out_dir / n).is_file() for n in names):
         old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.absolute().parent))
-        os.rename(out_dir, old / "run")
         try:
-            os.rename(tmp, out_dir)
-        except OSError:
-            os.rename(old / "run", out_dir)
-            raise
-        finally:
+            os.rename(out_dir, old / "run")
+        except OSError:  # e.g. the current directory: replace the files one by one below
             shutil.rmtree(old, ignore_errors=True)
-        return
+        else:
+            try:
+                os.rename(tmp, out_dir)
+            except OSError:
+                os.rename(old / "run", out_dir)
+                raise
+            finally:
+                shutil.rmtree(old, ignore_errors=True)
+            return
     new = [p.name for p in tmp.iterdir()]
     for n in new:
         os.replace(tmp / n, out_dir / n)

@@ -185,6 +185,24 @@ def test_a_failed_run_leaves_the_previous_complete_run_and_no_temporary_files(tm
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
+def test_outputs_into_the_current_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    res = sim.simulate(nominal_params(), 0.02)
+    report.write_outputs(res, ".")
+    report.write_outputs(res, ".")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json", "timeseries.csv"]
+
+
+def test_the_command_exits_with_status_2_on_a_usage_error(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "neuromech.simulate", "--duration", "nan", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--duration" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
 def test_outputs_in_a_folder_with_other_files_replace_only_the_run(tmp_path):
     folder = tmp_path / "mine"
     folder.mkdir()
