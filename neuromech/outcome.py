@@ -377,6 +377,13 @@ def check_config(cfg) -> None:
 
     if not isinstance(cfg, SimConfig):
         raise ValueError(f"cfg must be a neuromech.walker.SimConfig or None, got {type(cfg).__name__}")
+    check_config_fields(cfg)
+
+
+def check_config_fields(cfg) -> None:
+    """The field checks of :func:`check_config` on any object with SimConfig's fields; meant to
+    be called first thing in ``SimConfig.__post_init__`` so that ``SimConfig(dt="abc")`` names
+    ``dt`` too (``neuromech/walker.py`` is not changed here)."""
     for f in ("dt", "delay_ankle", "delay_hip"):
         lo, hi = CONFIG_LIMITS[f]
         real_number(f"cfg.{f}", getattr(cfg, f), lo, hi, unit="s")
