@@ -79,9 +79,14 @@ def soleus_feedback(res, leg: str = "r") -> dict[str, float]:
     f_norm = np.where(on, res.y(f"force_APF_{leg}") / P["APF_f_max"], 0.0)
     prof = _cycle_profile(res, f_norm, leg)
     fb_v = _cycle_profile(res, res.y(f"apf_fb_velocity_{leg}"), leg)
+    fb_l = res.y(f"apf_fb_length_{leg}")
+    fb_f = res.y(f"apf_fb_force_{leg}")
+    total = fb_f + res.y(f"apf_fb_velocity_{leg}") + fb_l
+    share = float(np.sum(fb_f[on]) / np.sum(total[on])) if on.any() and np.sum(total[on]) > 0 else 0.0
     return {"force_mean_before_30pct": float(prof[:31].mean()), "force_peak": float(prof.max()),
             "force_peak_pct": float(np.argmax(prof)), "velocity_fb_peak": float(fb_v.max()),
-            "velocity_fb_peak_pct": float(np.argmax(fb_v))}
+            "velocity_fb_peak_pct": float(np.argmax(fb_v)),
+            "length_fb_mean": float(fb_l[on].mean()) if on.any() else 0.0, "force_fb_share": share}
 
 
 def ligament_engagement(res, leg: str = "r") -> dict[str, float]:

@@ -45,12 +45,14 @@ BAND = (1.2, 1.35)
 
 def to_unit(values: np.ndarray) -> np.ndarray:
     v = np.asarray(values, float)
-    return np.where(LOG, np.log(np.clip(v, LO, HI) / LO) / np.log(HI / LO), (v - LO) / (HI - LO))
+    with np.errstate(divide="ignore", invalid="ignore"):  # the log branch is used only where LO > 0
+        return np.where(LOG, np.log(np.clip(v, LO, HI) / LO) / np.log(HI / LO), (v - LO) / (HI - LO))
 
 
 def from_unit(u: np.ndarray) -> np.ndarray:
     u = np.clip(np.asarray(u, float), 0.0, 1.0)
-    return np.where(LOG, LO * np.exp(u * np.log(HI / LO)), LO + u * (HI - LO))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(LOG, LO * np.exp(u * np.log(HI / LO)), LO + u * (HI - LO))
 
 
 def band(v: float) -> float:
@@ -128,8 +130,10 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
 
 def mechanism_penalty(res, t_from: float) -> float:
     """0 when the paper's gait cycle is there (after ``t_from``, both legs): every stride runs
-    the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force feedback
-    below 0.05 F_max on average before 30 % of the cycle (penalty: 2 x the excess), push-off of
+    the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force
+    below 0.05 F_max on average before 30 % of the cycle (penalty: 4 x the excess), its length
+    feedback below 0.05 on average in stance and its force feedback at least half of the reflex
+    stimulation (the paper, Section III-D; penalties: the excesses), push-off of
     at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded within
     30-65 % of the cycle (0.2).  Averaged over the legs; 2 where it cannot be measured."""
     import dataclasses
@@ -146,7 +150,9 @@ def mechanism_penalty(res, t_from: float) -> float:
                 return 2.0
             sp = M.spurious_strides(h, leg)
             p = max(sp.values()) / n
-            p += 2.0 * max(0.0, M.soleus_feedback(h, leg)["force_mean_before_30pct"] - 0.05)
+            sol = M.soleus_feedback(h, leg)
+            p += 4.0 * max(0.0, sol["force_mean_before_30pct"] - 0.05)
+            p += max(0.0, sol["length_fb_mean"] - 0.05) + max(0.0, 0.5 - sol["force_fb_share"])
             p += 0.0 if M.push_off(h, leg)["plantarflexion_rad"] >= 0.1 else 0.5
             lig = M.ligament_engagement(h, leg)
             p += 0.0 if lig["first_pct"] is not None and 30 <= lig["first_pct"] <= 65 else 0.2
@@ -187,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--start", default=None, help="JSON {name: value} start (default: nominal)")
     ap.add_argument("--robust-dt", type=float, default=0.0, help="also require walking at this dt (s)")
     ap.add_argument("--robust-speeds", default="1.3", help="initial speeds (m/s), comma separated")
+    ap.add_argument("--target", type=float, default=0.0, help="stop once the best cost is at or below this")
     ap.add_argument("--resume", action="store_true")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -210,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.time()
     with get_context("spawn").Pool(args.workers) as pool:
-        while es.countevals < args.evals and not es.stop():
+        while es.countevals < args.evals and not es.stop() and best["cost"] > args.target:
             U = es.ask()
             res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds) for u in U])
             costs = [c for c, _ in res]

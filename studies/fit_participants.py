@@ -1,0 +1,122 @@
+"""Fit the nine participants: the strategy that finds walking, then the paper's NSGA-II.
+
+The paper's random initial population finds no 20-s walk in any budget we could afford (see the
+README, "Optimisation"), so each participant is fitted in three resumable stages:
+
+1. **scale**: the shipped nominal walker (``neuromech/params.py``), found on the 80 kg nominal
+   body by ``studies/walk_search.py``, scaled to the participant's mass and leg length by
+   dimensional analysis (:func:`studies.walk_search.scale_values`);
+2. **cma**: a CMA-ES stage from it on the participant's body (``studies/walk_search.py``: the
+   worse of two initial speeds, 20 s, the speed band, COT, R and the paper's mechanisms in the
+   cost), stopped once the cost reaches ``--target``;
+3. **nsga**: the paper's NSGA-II (``optim/nsga.py``, population 100, eq. 12 and eq. 14, the
+   speed band as a staged constraint, stop after 10 generations without a new Pareto-optimal
+   solution or at the budget), its first generation the CMA walker and perturbations of it
+   (``start_sigma``); then ``results/<participant>/`` is written (optimum, front, archive,
+   run.json) by :func:`optim.results.write_results`.
+
+Every stage checkpoints; running the command again resumes where it stopped::
+
+    python -m studies.fit_participants --out runs/fit --results results            # all nine
+    python -m studies.fit_participants --participants WBDS01,WBDS04 --nsga-generations 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from neuromech.params import OPTIMISED, PARAM_NAMES, nominal_params
+
+PARTICIPANTS = ("WBDS01", "WBDS04", "WBDS05", "WBDS06", "WBDS11", "WBDS18", "WBDS19", "WBDS20", "WBDS22")
+
+
+def nominal_walker() -> dict[str, float]:
+    """The shipped nominal values of the 28 optimisation parameters."""
+    p = nominal_params()
+    return {n: float(p[PARAM_NAMES.index(n)]) for n in OPTIMISED}
+
+
+def stage_cma(name: str, folder: Path, args) -> Path:
+    from studies import walk_search
+
+    seed = folder / "seed_scaled.json"
+    if not seed.exists():
+        seed.write_text(json.dumps(walk_search.scale_values(nominal_walker(), "nominal", name), indent=1))
+    cma_dir = folder / "cma"
+    best = cma_dir / "best.json"
+    done = cma_dir / "done"
+    if not done.exists():
+        argv = ["--out", str(cma_dir), "--bodies", name, "--duration", str(args.duration), "--start", str(seed),
+                "--sigma", str(args.cma_sigma), "--popsize", str(args.cma_popsize), "--evals", str(args.cma_evals),
+                "--target", str(args.target), "--robust-speeds", "1.25,1.4", "--workers", str(args.workers)]
+        if (cma_dir / "checkpoint.pkl").exists():
+            argv.append("--resume")
+        walk_search.main(argv)
+        done.write_text(time.strftime("%Y-%m-%dT%H:%M:%S"))
+    values = json.loads(best.read_text())["values"]
+    start = folder / "cma_walker.json"
+    start.write_text(json.dumps(values, indent=1))
+    return start
+
+
+def stage_nsga(name: str, folder: Path, start: Path, args) -> None:
+    from optim.config import load_config
+    from optim.nsga import run
+    from optim.results import write_results
+
+    run_dir = folder / "nsga"
+    cfg_path = folder / "nsga.toml"
+    cfg_path.write_text("\n".join([
+        f'participant = "{name}"', f'out = "{run_dir.resolve()}"', f"seed = {args.seed}",
+        f"duration = {args.duration}", f"pop_size = {args.pop_size}", 'backend = "processes"',
+        f"workers = {args.workers}", f'start = ["{start.resolve()}"]', f"start_sigma = {args.start_sigma}",
+        "", "[budget]", "stall_generations = 10", f"generations = {args.nsga_generations}",
+        f"time_s = {args.nsga_time}", ""]))
+    cfg = load_config(cfg_path)
+    resume = (run_dir / "store.sqlite").exists()
+    command = f"python -m optim.nsga --config {cfg_path}" + (" --resume" if resume else "")
+    run(cfg, resume=resume, command=command)
+    write_results(run_dir, Path(args.results) / name, command=command)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m studies.fit_participants", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--participants", default=",".join(PARTICIPANTS))
+    ap.add_argument("--out", default="runs/fit", help="run folders (checkpoints)")
+    ap.add_argument("--results", default="results", help="where results/<participant>/ are written")
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--target", type=float, default=0.35, help="CMA stage: stop at this cost")
+    ap.add_argument("--cma-sigma", type=float, default=0.04)
+    ap.add_argument("--cma-popsize", type=int, default=16)
+    ap.add_argument("--cma-evals", type=int, default=3000)
+    ap.add_argument("--pop-size", type=int, default=100)
+    ap.add_argument("--start-sigma", type=float, default=0.03)
+    ap.add_argument("--nsga-generations", type=int, default=30)
+    ap.add_argument("--nsga-time", type=float, default=1800.0, help="NSGA-II budget per participant (s)")
+    ap.add_argument("--only", choices=("cma", "nsga", "all"), default="all")
+    args = ap.parse_args(argv)
+    names = [n for n in args.participants.split(",") if n]
+    unknown = sorted(set(names) - set(PARTICIPANTS))
+    if unknown:
+        ap.error(f"--participants: unknown {unknown}; allowed: {list(PARTICIPANTS)}")
+    for name in names:
+        folder = Path(args.out) / name
+        folder.mkdir(parents=True, exist_ok=True)
+        t0 = time.time()
+        print(f"== {name}: CMA stage", flush=True)
+        start = stage_cma(name, folder, args)
+        if args.only in ("nsga", "all"):
+            print(f"== {name}: NSGA-II stage from {start}", flush=True)
+            stage_nsga(name, folder, start, args)
+        print(f"== {name}: done in {time.time() - t0:.0f} s", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,83 @@
+"""The gait cycle of Endo & Herr's Fig. 2 in a walk: the shipped nominal set walks 20 s in the
+speed band on the nominal body and on participant 1, keeps walking at half the step and for
+longer, and the paper's mechanisms are active (state machines once per stride, soleus force
+feedback in late stance, hip ligament in late stance, ankle push-off)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from neuromech import mechanisms
+from neuromech.params import nominal_params
+from neuromech.simulate import simulate
+from neuromech.walker import SimConfig
+
+BAND = (1.2, 1.35)
+
+
+def _speed(res) -> float:
+    """Average forward speed (m/s) over the second half of the run."""
+    x, t = res.x("x"), res.t
+    h = len(t) // 2
+    return float((x[-1] - x[h]) / (t[-1] - t[h]))
+
+
+def _steady(res, t_from: float = 5.0):
+    k = res.t >= t_from
+    return dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
+
+
+@pytest.mark.parametrize("walk", ["nominal_walk", "p01_walk"])
+def test_nominal_set_walks_20_s_in_the_speed_band(walk, request):
+    res = request.getfixturevalue(walk)
+    assert res.status == "completed", f"{res.status} at {res.t_end:.2f} s: {res.cause}"
+    assert BAND[0] <= _speed(res) <= BAND[1]
+
+
+def test_nominal_set_keeps_walking_at_half_the_step():
+    res = simulate(nominal_params(), 20.0, SimConfig(dt=2.5e-4, substeps=20))
+    assert res.status == "completed", f"{res.status} at {res.t_end:.2f} s: {res.cause}"
+    assert BAND[0] - 0.05 <= _speed(res) <= BAND[1] + 0.05
+
+
+@pytest.mark.slow
+def test_nominal_set_keeps_walking_for_60_s():
+    res = simulate(nominal_params(), 60.0)
+    assert res.status == "completed", f"{res.status} at {res.t_end:.2f} s: {res.cause}"
+
+
+@pytest.mark.parametrize("leg", ["r", "l"])
+def test_each_state_machine_runs_its_fig2_cycle_once_per_stride(nominal_walk, leg):
+    h = _steady(nominal_walk)
+    n = len(mechanisms.heel_strikes(h, leg)) - 1
+    assert n >= 10
+    spurious = mechanisms.spurious_strides(h, leg)
+    assert spurious["ankle"] == 0 and spurious["hip"] == 0, spurious
+    # the knee: at most one stride in ten lands before maximum swing extension (the heel
+    # strike's safety transition), none with any other deviation from 1 -> 2 -> 3 -> 4 -> 1
+    seqs = mechanisms.stride_sequences(h, leg)["knee"]
+    assert all(s in ((1, 2, 3, 4, 1), (1, 2, 3, 4)) for s in seqs), seqs
+    assert spurious["knee"] <= n // 10, seqs
+
+
+@pytest.mark.parametrize("leg", ["r", "l"])
+def test_soleus_force_feedback_rises_in_late_stance(nominal_walk, leg):
+    sol = mechanisms.soleus_feedback(_steady(nominal_walk), leg)
+    # the paper: near zero before 30 % of the cycle, peak 0.65 at 50 %
+    assert sol["force_mean_before_30pct"] < 0.1, sol
+    assert 35.0 <= sol["force_peak_pct"] <= 62.0, sol
+    assert sol["force_peak"] > 0.3, sol
+
+
+@pytest.mark.parametrize("leg", ["r", "l"])
+def test_hip_ligament_engages_in_late_stance(nominal_walk, leg):
+    lig = mechanisms.ligament_engagement(_steady(nominal_walk), leg)
+    assert lig["first_pct"] is not None and 30.0 <= lig["first_pct"] <= 65.0, lig
+
+
+@pytest.mark.parametrize("leg", ["r", "l"])
+def test_ankle_pushes_off(nominal_walk, leg):
+    po = mechanisms.push_off(_steady(nominal_walk), leg)
+    assert po["plantarflexion_rad"] >= np.radians(6.0), po
+    assert po["positive_work_J"] > 2.0, po
