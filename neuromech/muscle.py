@@ -225,6 +225,43 @@ def _velocity_slope_equilibrium() -> ca.Function:
                        ["l_ce", "act", "l_mtu", *syms.keys()], ["v_ce", "dv_dl", "x_eq"])
 
 
+@lru_cache(maxsize=8)
+def _velocity_map(n: int) -> ca.Function:
+    return _velocity_slope_equilibrium().map(n)
+
+
+def isometric_fibre_lengths(units: list[tuple[float, float, HillParams]], n: int = 12, rounds: int = 9) -> list:
+    """Fibre lengths [m] at which units ``(act, l_mtu, params)`` (numeric) are in isometric
+    equilibrium: the first length in ``[0.2 l_opt, min(2 l_opt, l_mtu)]`` where the fibre velocity
+    changes sign from lengthening to shortening, found by ``rounds`` nested grids of ``n``
+    points (resolution ~(n - 1)^-rounds of the range), all units in one call of a mapped CasADi
+    function per round.  A unit whose fibre lengthens (shortens) everywhere gets the upper
+    (lower) end of its range; the caller's state check reports it."""
+    import numpy as np
+
+    m = len(units)
+    f = _velocity_map(m * n)
+    act = np.repeat([float(a) for a, _, _ in units], n)
+    l_mtu = np.repeat([float(lm) for _, lm, _ in units], n)
+    params = [np.repeat([float(getattr(p, name)) for _, _, p in units], n) for name in _CURVE_FIELDS]
+    lo = np.array([0.2 * float(p.l_opt) for _, _, p in units])
+    hi = np.array([min(2.0 * float(p.l_opt), float(lm) - 1e-6) for _, lm, p in units])
+    done = np.zeros(m, bool)
+    t = np.linspace(0.0, 1.0, n)
+    for _ in range(rounds):
+        grid = lo[:, None] + (hi - lo)[:, None] * t[None, :]
+        v = np.array(f(grid.reshape(1, -1), act[None, :], l_mtu[None, :], *[q[None, :] for q in params])[0])
+        v = v.reshape(m, n)
+        for k in np.flatnonzero(~done):
+            cross = np.flatnonzero((v[k, :-1] > 0) & (v[k, 1:] <= 0))
+            if cross.size == 0:
+                lo[k] = hi[k] = hi[k] if v[k, -1] > 0 else lo[k]
+                done[k] = True
+            else:
+                lo[k], hi[k] = grid[k, cross[0]], grid[k, cross[0] + 1]
+    return list(0.5 * (lo + hi))
+
+
 def fibre_length_step(l_ce: Scalar, act: Scalar, l_mtu: Scalar, dt: Scalar, p: HillParams,
                       limit: bool = True) -> Scalar:
     """Fibre length [m] after one linearly implicit (Rosenbrock-Euler) step of ``dt`` [s].

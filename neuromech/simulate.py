@@ -170,9 +170,11 @@ def initial_state(p: np.ndarray, cfg: SimConfig, speed: float = 1.3, stride_time
         x[L[f"anchor_{leg}"]] = cpos[4 * li: 4 * li + 4: 2]
         ang = q[LEG_Q[leg]]
         lce, act = [], []
-        for u in mtu.HILL:
+        units = [(P["prestim"], float(mtu.hill_mtu_length(u, ang, P)), _hill_params(u.name, P)) for u in mtu.HILL]
+        lce_eq = muscle.isometric_fibre_lengths(units)
+        for u, l_eq in zip(mtu.HILL, lce_eq):
             hp = _hill_params(u.name, P)
-            lce.append(_isometric_lce(hp, P["prestim"], float(mtu.hill_mtu_length(u, ang, P))))
+            lce.append(float(l_eq))
             act.append(P["prestim"])
             if u.name == "APF":  # steady soleus feedback histories: force and length now, no velocity
                 _, f0 = muscle.fibre_velocity(lce[-1], act[-1], float(mtu.hill_mtu_length(u, ang, P)), hp)
@@ -191,19 +193,6 @@ def initial_state(p: np.ndarray, cfg: SimConfig, speed: float = 1.3, stride_time
         x[L[f"buf_thigh_rate_{leg}"]] = qd[LEG_Q[leg]][0] - qd[2]
     x[L["buf_pitch"]] = q[2]
     return x
-
-
-def _isometric_lce(hp, act: float, l_mtu: float) -> float:
-    """Fibre length at which the unit is in isometric equilibrium (bisection on v_ce)."""
-    lo, hi = 0.2 * hp.l_opt, min(2.0 * hp.l_opt, l_mtu - 1e-6)
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        v, _ = muscle.fibre_velocity(mid, act, l_mtu, hp)
-        if float(v) > 0:  # fibre would lengthen: tendon force too high -> longer fibre
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
 
 
 def start_state(p: np.ndarray, cfg: SimConfig) -> tuple[np.ndarray | None, str | None]:

@@ -280,3 +280,16 @@ def test_symbolic_parameters_are_inlined():
     f = ca.Function("f", [f_max, l_opt], [expr])
     assert float(f(SOL.f_max, SOL.l_opt)) == pytest.approx(fibre_length_step(l_ce, act, l_mtu, 5e-4, SOL), rel=1e-14)
     assert HFL.v_max_mps == pytest.approx(1.32)
+
+
+def test_isometric_fibre_lengths_put_each_unit_at_zero_fibre_velocity():
+    from neuromech.muscle import HillParams, fibre_velocity, isometric_fibre_lengths
+
+    units = [(0.01, 0.30, HillParams(f_max=4000.0, l_opt=0.04, v_max=6.0, l_slack=0.26, k_se=4000.0 / (0.04 * 0.26))),
+             (0.2, 0.36, HillParams(f_max=1500.0, l_opt=0.22, v_max=12.0, l_slack=0.13, k_se=1500.0 / (0.04 * 0.13))),
+             (0.6, 0.33, HillParams(f_max=2000.0, l_opt=0.22, v_max=12.0, l_slack=0.10, k_se=2000.0 / (0.04 * 0.10)))]
+    lengths = isometric_fibre_lengths(units)
+    for (act, l_mtu, hp), lce in zip(units, lengths):
+        v, f = fibre_velocity(lce, act, l_mtu, hp)
+        assert abs(float(v)) < 1e-6 * hp.v_max * hp.l_opt
+        assert 0.2 * hp.l_opt < lce < 2.0 * hp.l_opt
