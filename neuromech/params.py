@@ -194,19 +194,46 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
-#: Nominal values chosen so the nominal walker stays upright through its first steps (a local
-#: search, ``studies/upright_search.py --mode local --also hat_Kp,hat_Kd,hat_ref --bodies
-#: nominal,p01 --distance-weight 1``, scoring the worse of the 80 kg nominal body and
-#: participant 1, over the
-#: parameters without a literature value -- "assumed" ones and the paper-method stiffness
-#: estimates -- plus the stance HAT PD gains and reference).  The HAT PD values differ from
-#: G&H's because in G&H the stance PD drives the gluteus *and* the hamstrings (scaled by leg
-#: load), in Endo & Herr only the hip extensor HE/flexor HF, and Endo & Herr optimised them
-#: (Section II-E).  The literature value each replaces is kept in the source string.  Values are
-#: kept to full precision: the outcome of a fall-prone walker is sensitive to the last digits.
+#: Nominal values of the 28 optimisation parameters: a walker found by ``studies/walk_search.py``
+#: (CMA-ES; cost: the worse of several 20-s simulations -- nominal body and participant 1, initial
+#: speeds 1.25 and 1.4 m/s -- scoring falls by time walked, completed walks by the speed band
+#: 1.2-1.35 m/s, COT, R of the joint angles and the paper's mechanisms; runs s3 -> s4, about
+#: 9000 evaluations from the literature/assumed values, which fall after 1.2 s).  On the nominal
+#: body it walks 20 s and 40 s at 1.30 m/s, and also at dt = 0.25 and 0.1 ms; see the README,
+#: "State of the model", for what it does and does not reproduce.  The value each replaces is
+#: kept in the source string.  Full precision: the outcome of a walker is sensitive to the last
+#: digits.
 TUNED: dict[str, float] = {
+    "APF_f_max": 2984.9970564357113,  # was 4000
+    "APF_l_opt": 0.04295978349445685,  # was 0.04
+    "APF_k": 561759.7336410576,  # was 384615
+    "HE_k": 210779.8078338571,  # was 288462
+    "HF_k": 50929.35309385659,  # was 500000
+    "AD_k": 42916.63064300451,  # was 100000
+    "AKP_k": 127016.97115061435,  # was 94100
+    "KE_k": 107005.60724211215,  # was 59800
+    "KF_k": 1701.1905339325788,  # was 13700
+    "KHP_k": 14389.75685371462,  # was 22900
+    "KHA_k": 26217.6724975213,  # was 12700
+    "lig_k": 53.385629676163326,  # was 280
+    "lig_angle": 0.17902113068633485,  # was 0
+    "APF_G_F": 2.8905550325128413,  # was 1.2
+    "APF_G_V": 3.350729558007262,  # was 0.5
+    "APF_G_L": 3.735482769678764,  # was 0.5
+    "APF_F_thr": 1.0788831481205543,  # was 0
+    "APF_l_thr": 0.22291935417678677,  # was 1
+    "hat_Kp": 3.921112260457287,  # was 1.91
+    "hat_Kd": 0.6133570034421865,  # was 0.2
+    "hat_ref": 0.15484141253511693,  # was 0.105
+    "thigh_Kp": 4.99990607838124,  # was 2
+    "thigh_Kd": 0.013579974205974583,  # was 0.3
+    "thigh_ref1": 0.9467923635989457,  # was 0.45
+    "thigh_retract": 0.9356771226487974,  # was 0.1
+    "ankle_Kp": 8.070471351530204,  # was 5
+    "ankle_ref": -0.14503829408347946,  # was 0
+    "knee_ref": 1.0090673832925303,  # was 0.6
 }
-_TUNED_NOTE = "tuned so the nominal walker stays upright (see studies/upright_search.py)"
+_TUNED_NOTE = "found by the walk search (studies/walk_search.py) so the nominal body walks"
 
 
 def _tuned(spec: ParamSpec) -> ParamSpec:

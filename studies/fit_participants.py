@@ -19,6 +19,7 @@ Every stage checkpoints; running the command again resumes where it stopped::
 
     python -m studies.fit_participants --out runs/fit --results results            # all nine
     python -m studies.fit_participants --participants WBDS01,WBDS04 --nsga-generations 20
+    python -m studies.fit_participants --participants p01 --only cma   # Dorschky's participant 1
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ def stage_cma(name: str, folder: Path, args) -> Path:
     if not done.exists():
         argv = ["--out", str(cma_dir), "--bodies", name, "--duration", str(args.duration), "--start", str(seed),
                 "--sigma", str(args.cma_sigma), "--popsize", str(args.cma_popsize), "--evals", str(args.cma_evals),
-                "--target", str(args.target), "--robust-speeds", "1.25,1.4", "--workers", str(args.workers)]
+                "--target", str(args.target), "--robust-speeds", "1.25,1.4", "--workers", str(args.workers),
+                "--robust-dt", str(args.robust_dt)]
         if (cma_dir / "checkpoint.pkl").exists():
             argv.append("--resume")
         walk_search.main(argv)
@@ -91,7 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--target", type=float, default=0.35, help="CMA stage: stop at this cost")
+    ap.add_argument("--target", type=float, default=1.2, help="CMA stage: stop at this cost")
+    ap.add_argument("--robust-dt", type=float, default=2.5e-4,
+                    help="CMA stage: a walker must also walk at this step (s; 0: no check)")
     ap.add_argument("--cma-sigma", type=float, default=0.04)
     ap.add_argument("--cma-popsize", type=int, default=16)
     ap.add_argument("--cma-evals", type=int, default=3000)
@@ -102,16 +106,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", choices=("cma", "nsga", "all"), default="all")
     args = ap.parse_args(argv)
     names = [n for n in args.participants.split(",") if n]
-    unknown = sorted(set(names) - set(PARTICIPANTS))
+    unknown = sorted(set(names) - set(PARTICIPANTS) - {"p01"})
     if unknown:
-        ap.error(f"--participants: unknown {unknown}; allowed: {list(PARTICIPANTS)}")
+        ap.error(f"--participants: unknown {unknown}; allowed: {list(PARTICIPANTS)} and p01 (CMA stage only)")
     for name in names:
         folder = Path(args.out) / name
         folder.mkdir(parents=True, exist_ok=True)
         t0 = time.time()
         print(f"== {name}: CMA stage", flush=True)
         start = stage_cma(name, folder, args)
-        if args.only in ("nsga", "all"):
+        if args.only in ("nsga", "all") and name in PARTICIPANTS:
             print(f"== {name}: NSGA-II stage from {start}", flush=True)
             stage_nsga(name, folder, start, args)
         print(f"== {name}: done in {time.time() - t0:.0f} s", flush=True)
