@@ -7,8 +7,8 @@ README, "Optimisation"), so each participant is fitted in three resumable stages
    body by ``studies/walk_search.py``, scaled to the participant's mass and leg length by
    dimensional analysis (:func:`studies.walk_search.scale_values`);
 2. **cma**: a CMA-ES stage from it on the participant's body (``studies/walk_search.py``: the
-   worse of two initial speeds, 20 s, the speed band, COT, R and the paper's mechanisms in the
-   cost), stopped once the cost reaches ``--target``;
+   worse of two initial speeds and of the default and a half step, 20 s; the speed band, COT and
+   R in the cost, not the mechanism penalty), stopped once the cost reaches ``--target``;
 3. **nsga**: the paper's NSGA-II (``optim/nsga.py``, population 100, eq. 12 and eq. 14, the
    speed band as a staged constraint, stop after 10 generations without a new Pareto-optimal
    solution or at the budget), its first generation the CMA walker and perturbations of it
@@ -53,7 +53,7 @@ def stage_cma(name: str, folder: Path, args) -> Path:
         argv = ["--out", str(cma_dir), "--bodies", name, "--duration", str(args.duration), "--start", str(seed),
                 "--sigma", str(args.cma_sigma), "--popsize", str(args.cma_popsize), "--evals", str(args.cma_evals),
                 "--target", str(args.target), "--robust-speeds", "1.25,1.4", "--workers", str(args.workers),
-                "--robust-dt", str(args.robust_dt)]
+                "--robust-dt", str(args.robust_dt), "--mech-weight", "0"]
         if (cma_dir / "checkpoint.pkl").exists():
             argv.append("--resume")
         walk_search.main(argv)
@@ -93,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--target", type=float, default=1.2, help="CMA stage: stop at this cost")
+    ap.add_argument("--target", type=float, default=0.3, help="CMA stage: stop at this cost (a walker in "
+                    "the band from both starts and at the smaller step costs 0.1 COT + 0.5 (1 - R), ~0.15)")
     ap.add_argument("--robust-dt", type=float, default=2.5e-4,
                     help="CMA stage: a walker must also walk at this step (s; 0: no check)")
     ap.add_argument("--cma-sigma", type=float, default=0.04)

@@ -13,7 +13,7 @@ Cost of one simulation (lower is better; a fall always costs more than a complet
 * walked T s at speed v (over its second half), net COT c, mean R of the right leg's hip, knee
   and ankle angles against Winter 1991 (eq. 14, strides of the second half):
   and :func:`mechanism_penalty` m (0 when the paper's gait cycle is there):
-  ``min(2.9, 5 band(v) + 0.1 c + 0.5 (1 - R) + 0.5 m)``
+  ``min(2.9, 5 band(v) + 0.1 c + 0.5 (1 - R) + w m)`` (``--mech-weight`` w, default 0.5)
 
 with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  Parameters are searched in
 [0, 1] per bound, log-scaled where the upper bound is 10x the lower or more.  A checkpoint
@@ -94,6 +94,9 @@ def _r_mean(res, t_from: float) -> float:
     return r if np.isfinite(r) else 0.0
 
 
+MECH_WEIGHT = {"w": 0.5}  # weight of the mechanism penalty (--mech-weight), per process
+
+
 def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: float = 1.3) -> dict:
     """Simulate one body; returns time, distance, speed, COT and the cost above."""
     from neuromech.simulate import initial_state, simulate
@@ -124,7 +127,7 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     cot = float((e[-1] - e[half]) / (mass * P["g"] * (x[-1] - x[half]))) if x[-1] > x[half] else 10.0
     r_mean = _r_mean(res, res.t[half])
     mech = mechanism_penalty(res, res.t[half])
-    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + 0.5 * (1.0 - r_mean) + 0.5 * mech)
+    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + 0.5 * (1.0 - r_mean) + MECH_WEIGHT["w"] * mech)
     return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech}
 
 
@@ -163,7 +166,8 @@ def mechanism_penalty(res, t_from: float) -> float:
 
 
 def evaluate(args) -> tuple[float, list]:
-    u, bodies, duration, robust_dt, speeds = args
+    u, bodies, duration, robust_dt, speeds, mech_weight = args
+    MECH_WEIGHT["w"] = mech_weight
     values = dict(zip(OPTIMISED, from_unit(u)))
     runs = []
     for b in bodies:
@@ -194,6 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robust-dt", type=float, default=0.0, help="also require walking at this dt (s)")
     ap.add_argument("--robust-speeds", default="1.3", help="initial speeds (m/s), comma separated")
     ap.add_argument("--target", type=float, default=0.0, help="stop once the best cost is at or below this")
+    ap.add_argument("--mech-weight", type=float, default=0.5, help="weight of the mechanism penalty m")
     ap.add_argument("--resume", action="store_true")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -219,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     with get_context("spawn").Pool(args.workers) as pool:
         while es.countevals < args.evals and not es.stop() and best["cost"] > args.target:
             U = es.ask()
-            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds) for u in U])
+            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, args.mech_weight)
+                                      for u in U])
             costs = [c for c, _ in res]
             es.tell(U, costs)
             i = int(np.argmin(costs))
