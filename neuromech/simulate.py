@@ -195,6 +195,40 @@ def initial_state(p: np.ndarray, cfg: SimConfig, speed: float = 1.3, stride_time
     return x
 
 
+class _ChunkCall:
+    """A chunk call through CasADi's function buffer (``Function.buffer``): NumPy arrays in and
+    out, no DM conversion, which cost as much as the chunk itself.  Returns the states and outputs
+    after each sample as rows."""
+
+    def __init__(self, f) -> None:
+        self.buf, self.trigger = f.buffer()
+        self.x, self.p = np.zeros(f.nnz_in(0)), np.zeros(f.nnz_in(1))
+        self.X, self.Y = np.zeros(f.nnz_out(0)), np.zeros(f.nnz_out(1))
+        self.nx, self.ny = f.size1_out(0), f.size1_out(1)
+        self.np = f.size1_in(1)
+        for i, a in enumerate((self.x, self.p)):
+            self.buf.set_arg(i, memoryview(a))
+        for i, a in enumerate((self.X, self.Y)):
+            self.buf.set_res(i, memoryview(a))
+
+    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self.x[:] = x
+        self.p[:] = np.tile(p, self.p.size // self.np)  # the chunk maps p over its samples
+        self.trigger()
+        return self.X.reshape(-1, self.nx).copy(), self.Y.reshape(-1, self.ny).copy()
+
+
+_CHUNK_CALLS: dict[int, tuple] = {}
+
+
+def _chunk_call(f) -> _ChunkCall:
+    """The buffered call of compiled chunk ``f``, made once per function and process."""
+    key = id(f)
+    if key not in _CHUNK_CALLS or _CHUNK_CALLS[key][0] is not f:
+        _CHUNK_CALLS[key] = (f, _ChunkCall(f))
+    return _CHUNK_CALLS[key][1]
+
+
 def start_state(p: np.ndarray, cfg: SimConfig) -> tuple[np.ndarray | None, str | None]:
     """:func:`initial_state` checked by :func:`neuromech.outcome.check_initial_state`:
     ``(x0, None)``, or ``(x0 or None, cause)`` when no feasible start exists."""
@@ -274,9 +308,9 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
                 status, cause = Status.TIMED_OUT, (f"wall-clock limit of {timeout:g} s reached after "
                                                    f"{t_prev:.3f} s of simulated time")
                 break
-            Xc, Yc = fns["chunk"](x, p)
+            Xc, Yc = _chunk_call(fns["chunk"])(x, p)
             m = min(cfg.n_record, n_total - done)
-            Xc, Yc = np.array(Xc).T[:m], np.array(Yc).T[:m]
+            Xc, Yc = Xc[:m], Yc[:m]
             tc = (done + 1 + np.arange(m)) * rec
             v = checker.first(tc, Xc, Yc, t_prev=t_prev, x_prev=x)
             if v is not None:
