@@ -223,6 +223,8 @@ _CHUNK_CALLS: dict[int, tuple] = {}
 
 def _chunk_call(f) -> _ChunkCall:
     """The buffered call of compiled chunk ``f``, made once per function and process."""
+    if not hasattr(f, "buffer"):  # any other callable returning (X, Y) with samples as columns
+        return lambda x, p: tuple(np.array(a).T for a in f(x, p))
     key = id(f)
     if key not in _CHUNK_CALLS or _CHUNK_CALLS[key][0] is not f:
         _CHUNK_CALLS[key] = (f, _ChunkCall(f))
