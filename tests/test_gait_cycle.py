@@ -85,3 +85,17 @@ def test_ankle_pushes_off(nominal_walk, leg):
     po = mechanisms.push_off(_steady(nominal_walk), leg)
     assert po["plantarflexion_rad"] >= np.radians(6.0), po
     assert po["positive_work_J"] > 2.0, po
+
+
+@pytest.mark.parametrize("dt", [5e-4, 2.5e-4])
+def test_participant_1_walker_walks_20_s_in_the_band_at_both_steps(dt):
+    from pathlib import Path
+
+    from eom.participant import body_params, load_participant, participant_file
+    from neuromech.simulate import load_params
+
+    path = Path(__file__).resolve().parent.parent / "results" / "p01" / "walker.json"
+    p = load_params(path, body_params(load_participant(participant_file(1))))
+    res = simulate(p, 20.0, SimConfig(dt=dt, substeps=round(5e-3 / dt)))
+    assert res.status == "completed", f"{res.status} at {res.t_end:.2f} s: {res.cause}"
+    assert BAND[0] <= _speed(res) <= BAND[1]
