@@ -79,6 +79,26 @@ def pick_optimum(rows, human: tuple[float, float, str] = HUMAN_NET_COT) -> tuple
                   f"(COT {best['cot_krishnaswamy2011']:.3f})")
 
 
+def ranked_candidates(rows, human: tuple[float, float, str] = HUMAN_NET_COT) -> list:
+    """Band walkers in the order :func:`pick_optimum` prefers them: those within one SD of the
+    human COT by mean R (highest first), then the others by distance of their COT from that
+    range (ties: highest mean R)."""
+    mean, sd = human[0], human[1]
+    rows = [r for r in rows if r["cot_krishnaswamy2011"] is not None and r["r_mean"] is not None]
+    inside = sorted((r for r in rows if abs(r["cot_krishnaswamy2011"] - mean) <= sd),
+                    key=lambda r: (-r["r_mean"], r["generation"], r["idx"]))
+    outside = sorted((r for r in rows if abs(r["cot_krishnaswamy2011"] - mean) > sd),
+                     key=lambda r: (abs(r["cot_krishnaswamy2011"] - mean) - sd, -r["r_mean"]))
+    return inside + outside
+
+
+def robust(check: dict, band: tuple[float, float]) -> bool:
+    """A :func:`robustness` record that walked the whole time at half the step and for twice
+    the duration, at a speed inside ``band`` widened by 0.05 m/s."""
+    return all(c["status"] == "completed" and c["speed"] is not None
+               and band[0] - 0.05 <= c["speed"] <= band[1] + 0.05 for c in check.values())
+
+
 def optimum_params(store: Store, row) -> dict[str, float]:
     """``{name: value}`` of every non-body parameter of the evaluated ``row``."""
     from eom.params import BODY_PARAM_NAMES
@@ -125,11 +145,16 @@ def _write_csv(path: Path, header, rows) -> None:
 
 
 def write_results(run_dir: str | Path, results_dir: str | Path, command: str | None = None,
-                  human: tuple[float, float, str] = HUMAN_NET_COT, check: bool = True) -> dict:
+                  human: tuple[float, float, str] = HUMAN_NET_COT, check: bool = True,
+                  max_checks: int = 30) -> dict:
     """Write optimum.json, front.csv, archive.csv and run.json (see module docstring); return run.json.
 
-    ``check``: also re-simulate the optimum at half the step and for twice the duration
-    (:func:`robustness`, recorded in run.json; the half step compiles a walker once)."""
+    ``check``: re-simulate candidates at half the step and for twice the duration
+    (:func:`robustness`, recorded in run.json; the half step compiles a walker once) and publish
+    as the optimum the first of :func:`ranked_candidates` (at most ``max_checks`` tried) that
+    keeps walking in the band in both (:func:`robust`): a gait that exists only at one step or
+    only for 20 s is a numerical accident.  If none does, the paper's pick is kept and run.json
+    says so."""
     results_dir = Path(results_dir)
     results_dir.mkdir(parents=True, exist_ok=True)
     store = Store(run_dir)
@@ -160,11 +185,32 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
         }
         opt_file = results_dir / "optimum.json"
         if best is not None:
+            rob = None
+            if check:
+                band = tuple(store.get("spec")["band"])
+                duration = float(store.get("spec")["duration"])
+                rejected = []
+                for cand in ranked_candidates(rows, human)[:max_checks]:
+                    c = robustness(store, cand, duration)
+                    if robust(c, band):
+                        best, rob = cand, c
+                        break
+                    rejected.append({"generation": cand["generation"], "idx": cand["idx"],
+                                     "half_step": c["half_step"]["status"],
+                                     "double_duration": c["double_duration"]["status"]})
+                if rob is None:
+                    rob = robustness(store, best, duration)
+                    info["optimum_rule"] = rule + f"; none of {len(rejected)} ranked candidates kept walking " \
+                        "at half the step and for twice the duration: the paper's pick is kept"
+                else:
+                    info["optimum_rule"] = rule + (f"; the first of the ranked candidates that keeps walking at half "
+                                                   f"the step and for twice the duration ({len(rejected)} rejected)")
+                info["robustness_rejected"] = rejected
             params = optimum_params(store, best)
             opt_file.write_text(json.dumps(params, indent=1) + "\n")
             info["optimum"] = {c: best[c] for c in (*ARCHIVE_COLUMNS, "status", "time_walked")}
-            if check:
-                info["robustness"] = robustness(store, best, float(store.get("spec")["duration"]))
+            if rob is not None:
+                info["robustness"] = rob
         elif opt_file.exists():
             opt_file.unlink()
         (results_dir / "run.json").write_text(json.dumps(info, indent=1, default=_default) + "\n")
