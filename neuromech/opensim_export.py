@@ -457,7 +457,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(e))
     res = simulate(p, args.duration)
     paths = export_result(res, args.out, args.name, fine=args.every_step)
-    status = f"fell at {res.t_end:.2f} s ({res.cause})" if res.fell else f"{res.t_end:.2f} s"
+    status = f"{res.t_end:.2f} s" if res.completed else f"{res.status} at {res.t_end:.2f} s ({res.cause})"
     print(f"simulated {status}; wrote " + ", ".join(str(v) for v in paths.values()))
     return 0
 

@@ -84,7 +84,8 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("muscle_w", "l_opt", "force-length width", 0.56, 0.1, 1.5, _GH),
     _p("muscle_c", "-", "force-length value at 1 +- w", 0.05, 0.001, 0.5, _GH),
     _p("muscle_K", "-", "force-velocity curvature", 5.0, 1.0, 20.0, _GH),
-    _p("muscle_N", "F_max", "eccentric force plateau", 1.5, 1.0, 2.5, _GH),
+    _p("muscle_N", "F_max", "eccentric force plateau", 1.5, 1.05, 2.5,
+       _GH + "; lower bound above 1: the inverse force-velocity curve divides by N - 1"),
     _p("tau_act", "s", "excitation-contraction time constant", 0.01, 0.001, 0.1, _GH),
     _p("prestim", "-", "pre-stimulation (minimum stimulation) of the Hill muscles", 0.01, 0.0, 0.2, _GH),
     # --- clutch springs (isometric muscle + linear tendon) ---------------------------

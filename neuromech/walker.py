@@ -64,6 +64,9 @@ class SimConfig:
     delay_hip: float = 0.005
 
     def __post_init__(self):
+        from neuromech.outcome import check_config_fields
+
+        check_config_fields(self)  # wrong types name their field
         if not (1e-5 <= self.dt <= 5e-3):
             raise ValueError(f"dt = {self.dt} s is outside the allowed range [1e-5, 5e-3] s")
         if self.substeps < 1 or self.n_record < 1:
