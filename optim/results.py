@@ -65,26 +65,37 @@ def pareto_rows(rows) -> list:
 def pick_optimum(rows, human: tuple[float, float, str] = HUMAN_NET_COT) -> tuple[object | None, str]:
     """``(row, rule)``: the paper's optimum among band-walker ``rows`` (see module docstring).
 
-    If no band walker's COT is within one SD, the band walker nearest the human COT range is
-    taken (ties: highest mean R) and ``rule`` says so; ``(None, reason)`` without band walkers."""
-    mean, sd = human[0], human[1]
-    rows = [r for r in rows if r["cot_krishnaswamy2011"] is not None and r["r_mean"] is not None]
-    if not rows:
+    If no band walker's COT is within one SD, the same rule is applied one SD around the COT
+    nearest the human value (the best the search found): the highest mean R among band walkers
+    whose COT lies within ``sd`` of it; ``rule`` says so.  ``(None, reason)`` without band
+    walkers."""
+    ranked = ranked_candidates(rows, human)
+    if not ranked:
         return None, "no walker in the speed band with a COT and R"
-    inside = [r for r in rows if abs(r["cot_krishnaswamy2011"] - mean) <= sd]
-    if inside:
-        return max(inside, key=lambda r: (r["r_mean"], -r["generation"], -r["idx"])), "paper"
-    best = min(rows, key=lambda r: (abs(r["cot_krishnaswamy2011"] - mean) - sd, -r["r_mean"]))
-    return best, (f"fallback: no band walker within {mean:g} +- {sd:g} J/(N m); the nearest "
-                  f"(COT {best['cot_krishnaswamy2011']:.3f})")
+    best = ranked[0]
+    if abs(best["cot_krishnaswamy2011"] - human[0]) <= human[1]:
+        return best, "paper"
+    near = _nearest_cot(rows, human)
+    return best, (f"fallback: no band walker within {human[0]:g} +- {human[1]:g} J/(N m); the paper's rule "
+                  f"applied within {human[1]:g} of the nearest COT found ({near:.3f})")
+
+
+def _nearest_cot(rows, human) -> float:
+    cots = [r["cot_krishnaswamy2011"] for r in rows if r["cot_krishnaswamy2011"] is not None]
+    return min(cots, key=lambda c: abs(c - human[0]))
 
 
 def ranked_candidates(rows, human: tuple[float, float, str] = HUMAN_NET_COT) -> list:
-    """Band walkers in the order :func:`pick_optimum` prefers them: those within one SD of the
-    human COT by mean R (highest first), then the others by distance of their COT from that
-    range (ties: highest mean R)."""
+    """Band walkers in the order :func:`pick_optimum` prefers them: those whose COT lies within
+    one SD of the target by mean R (highest first), then the others by distance of their COT
+    from that window (ties: highest mean R).  The target is the human COT if any walker is
+    within one SD of it, else the COT nearest to it that the search found."""
     mean, sd = human[0], human[1]
     rows = [r for r in rows if r["cot_krishnaswamy2011"] is not None and r["r_mean"] is not None]
+    if not rows:
+        return []
+    if not any(abs(r["cot_krishnaswamy2011"] - mean) <= sd for r in rows):
+        mean = _nearest_cot(rows, human)
     inside = sorted((r for r in rows if abs(r["cot_krishnaswamy2011"] - mean) <= sd),
                     key=lambda r: (-r["r_mean"], r["generation"], r["idx"]))
     outside = sorted((r for r in rows if abs(r["cot_krishnaswamy2011"] - mean) > sd),

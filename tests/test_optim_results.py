@@ -35,6 +35,10 @@ def test_candidates_ranked_by_the_papers_rule_and_robustness_required() -> None:
     ranked = ranked_candidates(rows, (0.22, 0.02, "test"))
     # inside one SD by R, then the rest by distance of their COT from the human range
     assert [(r["generation"], r["idx"]) for r in ranked] == [(1, 2), (1, 1), (2, 0), (1, 0)]
+    # no walker near the human COT: the same rule one SD around the nearest COT found (0.50)
+    far = [row(1, 0, 0.90, 0.95), row(1, 1, 0.50, 0.60), row(1, 2, 0.515, 0.90), row(2, 0, 0.56, 0.99)]
+    ranked = ranked_candidates(far, (0.22, 0.02, "test"))
+    assert [(r["generation"], r["idx"]) for r in ranked] == [(1, 2), (1, 1), (2, 0), (1, 0)]
     ok = {"status": "completed", "speed": 1.25}
     assert robust({"half_step": ok, "double_duration": ok}, SPEED_BAND)
     assert not robust({"half_step": {**ok, "status": "fell"}, "double_duration": ok}, SPEED_BAND)
