@@ -19,6 +19,13 @@ are detected within the step (contact loads at step n, knee-velocity sign change
 and n+1) and move the state machines; a clutch engaged at a transition locks at the unit
 length of step n+1.
 
+The step is composed of small pure functions, one per physical part, each returning a named
+tuple: :func:`ground_contact` (contact points by name, ``heel_r`` ...), :func:`hill_unit`,
+:func:`clutch_unit`, :func:`joint_limits`, :func:`controls` (reflexes and PD), :func:`foot_events`;
+:func:`terms` assembles them and the body's dynamics into :class:`Terms`, from which
+:func:`next_state` and :func:`outputs` are both built (once, :func:`_functions`).  State-machine
+states are the IntEnums of :mod:`neuromech.fsm`.
+
 ``chunk(x0, p) -> (X, Y)`` runs ``n_record`` samples of ``substeps`` steps each (``fold``
 inside ``mapaccum``, so the C code is a loop, not an unrolled graph) and returns the state
 and the recorded outputs (:func:`output_layout`) after each sample.
@@ -29,10 +36,11 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import casadi as ca
 
-from eom.derive import N_Q
+from eom.derive import CONTACT_FORCES, N_Q
 from eom.functions import body_functions, spd_solve
 from eom.params import N_BODY_PARAMS, total_mass
 from neuromech import clutch, contact, delay, fsm, metabolics, mtu, muscle, reflex
@@ -41,7 +49,11 @@ from neuromech.params import N_PARAMS, PARAM_NAMES
 
 LEGS = ("r", "l")
 LEG_Q = {"r": slice(3, 6), "l": slice(6, 9)}  # hip, knee, ankle of each leg in q
+JOINTS = ("hip", "knee", "ankle")  # order of a leg's joints in LEG_Q and in its torques
 POINTS = ("heel", "ball")
+#: the body's contact points by name (``heel_r``, ...): index of the point's x in the body's
+#: ``contact_points`` and ``fext`` vectors (its y follows; :data:`eom.derive.CONTACT_FORCES`)
+POINT_INDEX = {f"{pt}_{leg}": CONTACT_FORCES.index(f"{pt}_{leg}_x") for leg in LEGS for pt in POINTS}
 N_HILL, N_CLUTCH = len(mtu.HILL), len(mtu.CLUTCH)
 #: slow-twitch fibre fraction per unit, for the Umberger and Bhargava models
 SLOW_TWITCH = {"APF": "soleus", "HE": "gluteus_maximus", "HF": "iliopsoas", "AD": "tibialis_anterior",
@@ -124,277 +136,503 @@ def state_layout(cfg: SimConfig) -> Layout:
     return L
 
 
-def _hill_params(unit: str, P) -> muscle.HillParams:
+def hill_params(unit: str, P) -> muscle.HillParams:
+    """The :class:`neuromech.muscle.HillParams` of Hill unit ``unit`` from the parameter table
+    (``P`` maps names to values or symbols)."""
     return muscle.HillParams(f_max=P[f"{unit}_f_max"], l_opt=P[f"{unit}_l_opt"], v_max=P[f"{unit}_v_max"],
                              l_slack=P[f"{unit}_l_slack"], k_se=P[f"{unit}_k"], w=P["muscle_w"],
                              c=P["muscle_c"], K=P["muscle_K"], N=P["muscle_N"], tau_act=P["tau_act"])
 
 
-class _Terms:
-    """Everything computed from the state at step n (shared by the step and the outputs)."""
-
-    def __init__(self, x: ca.SX, p: ca.SX, cfg: SimConfig):
-        L = state_layout(cfg)
-        self.L, self.cfg = L, cfg
-        S = {k: x[sl] for k, sl in L.blocks.items()}
-        P = {n: p[i] for i, n in enumerate(PARAM_NAMES)}
-        self.S, self.P = S, P
-        body = body_functions()
-        pb = p[:N_BODY_PARAMS]
-        q, qd = S["q"], S["qd"]
-        cpos, cvel = body["contact_points"](q, qd, pb)
-        weight = total_mass(P) * P["g"]
-        cp = contact.ContactParams(k_y=P["contact_ky_bw"] * weight, v_y_max=P["contact_vy_max"],
-                                   k_x=P["contact_kx_bw"] * weight, v_x_max=P["contact_vx_max"],
-                                   mu_stick=P["mu_stick"], mu_slide=P["mu_slide"], v_stick=P["v_stick"],
-                                   c_y_max=P["contact_cy_max"], c_x_max=P["contact_cx_max"])
-        fext, self.anchor_next, self.sliding_next = [], {}, {}
-        self.fy, self.fx = {}, {}
-        # D = damping + dt x stiffness of the contact points and joint limits in generalized
-        # coordinates, for the linearly implicit step: contact velocities are J qd, so a point
-        # with damping c and stiffness k adds (c + dt k) J^T J
-        jac = ca.jacobian(cvel, x)[:, L["qd"]]
-        D = ca.SX.zeros(N_Q, N_Q)
-        for li, leg in enumerate(LEGS):
-            an, sl = [], []
-            for k, pt in enumerate(POINTS):
-                i = 4 * li + 2 * k
-                fx, fy, a1, s1, (kx, cx), (ky, cy) = contact.contact_point_force(
-                    cpos[i + 1], cvel[i + 1], cpos[i], cvel[i], S[f"anchor_{leg}"][k], S[f"sliding_{leg}"][k], cp,
-                    with_damping=True)
-                D = (D + (cx + cfg.dt * kx) * ca.mtimes(jac[i, :].T, jac[i, :])
-                     + (cy + cfg.dt * ky) * ca.mtimes(jac[i + 1, :].T, jac[i + 1, :]))
-                fext += [fx, fy]
-                self.fx[(leg, pt)], self.fy[(leg, pt)] = fx, fy
-                an.append(a1)
-                sl.append(s1)
-            self.anchor_next[leg], self.sliding_next[leg] = ca.vertcat(*an), ca.vertcat(*sl)
-        self.fext = ca.vertcat(*fext)
-        thr = P["load_thr_bw"] * weight
-
-        self.tau_parts: dict[str, list] = {}
-        self.thigh: dict[str, tuple] = {}
-        tau = []
-        self.hill, self.clutch_f, self.stim, self.fb = {}, {}, {}, {}
-        self.events, self.lig = {}, {}
-        pitch, pitch_rate = q[2], qd[2]
-        pitch_d = delay.delayed(S["buf_pitch"], pitch)
-        pitch_rate_d = delay.delayed(S["buf_pitch_rate"], pitch_rate)
-        for leg in LEGS:
-            ang, rate = q[LEG_Q[leg]], qd[LEG_Q[leg]]
-            hip, ankle = ang[0], ang[2]
-            st = S[f"fsm_{leg}"]
-            ankle_s, knee_s, hip_s = st[0], st[1], st[2]
-            t_leg = [0.0, 0.0, 0.0]
-            # Hill-type muscles
-            hill = {}
-            for k, u in enumerate(mtu.HILL):
-                hp = _hill_params(u.name, P)
-                l_mtu = mtu.hill_mtu_length(u, ang, P)
-                v_mtu = mtu.length_rate(u, rate, P)
-                lce, act = S[f"lce_{leg}"][k], S[f"act_{leg}"][k]
-                v_ce, f_se = muscle.fibre_velocity(lce, act, l_mtu, hp)
-                hill[u.name] = dict(hp=hp, l_mtu=l_mtu, v_mtu=v_mtu, lce=lce, act=act, v_ce=v_ce, force=f_se)
-                t_leg = [a + b for a, b in zip(t_leg, mtu.joint_torques(u, f_se, P))]
-            self.hill[leg] = hill
-            # clutch springs
-            cf = {}
-            for k, u in enumerate(mtu.CLUTCH):
-                length = mtu.length_change(u, ang, P)
-                f = clutch.clutch_force(S[f"cmode_{leg}"][k], S[f"clock_{leg}"][k], length, P[f"{u.name}_k"],
-                                        P[f"{u.name}_f_max"])
-                cf[u.name] = dict(force=f, length=length, rate=mtu.length_rate(u, rate, P))
-                t_leg = [a + b for a, b in zip(t_leg, mtu.joint_torques(u, f, P))]
-            self.clutch_f[leg] = cf
-            # hip ligament, joint limits, swing ankle PD
-            t_lig = reflex.hip_ligament_torque(hip, P)
-            self.lig[leg] = t_lig
-            t_leg[0] = t_leg[0] + t_lig
-            for j, name in enumerate(("hip", "knee", "ankle")):
-                lo, hi = contact.GEYER_LIMITS_RAD[name]
-                t_lim, k_lim, c_lim = contact.joint_limit_torque(ang[j], rate[j], lo, hi, P["limit_k"],
-                                                                 P["limit_w_max"], P["limit_c_max"],
-                                                                 with_damping=True)
-                t_leg[j] = t_leg[j] + t_lim
-                qi = LEG_Q[leg].start + j
-                D[qi, qi] = D[qi, qi] + c_lim + cfg.dt * k_lim
-            t_pd = ca.if_else(fsm.in_state(ankle_s, fsm.Ankle.SWING), reflex.ankle_swing_torque(ankle, rate[2], P), 0.0)
-            t_leg[2] = t_leg[2] + t_pd
-            tau += t_leg
-            # stimulations
-            apf = hill["APF"]
-            fF, fV, fL = reflex.apf_feedback(delay.delayed(S[f"buf_apf_F_{leg}"], apf["force"]),
-                                             delay.delayed(S[f"buf_apf_v_{leg}"], apf["v_ce"]),
-                                             delay.delayed(S[f"buf_apf_l_{leg}"], apf["lce"]), P)
-            on = fsm.in_state(ankle_s, fsm.Ankle.STANCE)
-            self.fb[leg] = (ca.if_else(on, fF, 0.0), ca.if_else(on, fV, 0.0), ca.if_else(on, fL, 0.0))
-            s_apf = reflex.clip_stim(ca.if_else(on, P["prestim"] + fF + fV + fL, P["prestim"]), P)
-            thigh = hip - pitch
-            thigh_rate = rate[0] - pitch_rate
-            leg_load = ca.fmin(1.0, (self.fy[(leg, "heel")] + self.fy[(leg, "ball")]) / weight)
-            he_st, hf_st = reflex.hat_balance(pitch_d, pitch_rate_d, P, leg_load)
-            # swing: protraction to thigh_ref1, then (knee state 1 in swing: after maximum knee
-            # extension, or landed but not yet flat) retraction to thigh_ref1 - thigh_retract
-            ref = ca.if_else(fsm.in_state(knee_s, fsm.Knee.EARLY_STANCE), P["thigh_ref1"] - P["thigh_retract"],
-                             P["thigh_ref1"])
-            he_sw, hf_sw = reflex.thigh_swing(delay.delayed(S[f"buf_thigh_{leg}"], thigh),
-                                              delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P)
-            stance = fsm.in_state(hip_s, fsm.Hip.STANCE)
-            s_he = reflex.clip_stim(ca.if_else(stance, he_st, he_sw), P)
-            s_hf = reflex.clip_stim(ca.if_else(stance, hf_st, hf_sw), P)
-            self.stim[leg] = {"APF": s_apf, "HE": s_he, "HF": s_hf}
-            self.thigh[leg] = (thigh, thigh_rate)
-            # contact events (loads at step n)
-            heel_l = self.fy[(leg, "heel")] > thr
-            ball_l = self.fy[(leg, "ball")] > thr
-            hs, to, loaded1, off1, phase1 = fsm.foot_contact(
-                S[f"loaded_{leg}"][0], S[f"loaded_{leg}"][1], S[f"loaded_{leg}"][2], ca.logic_or(heel_l, ball_l),
-                cfg.dt, P["event_debounce"], P["swing_min"])
-            # foot flat: the ball loaded while the foot is in contact (a landing on the ball is
-            # foot flat at once)
-            self.events[leg] = dict(loaded_next=loaded1, unloaded_time_next=off1, phase_time_next=phase1,
-                                    heel_strike=hs, toe_off=to, foot_flat=ca.logic_and(ball_l, loaded1 > 0.5))
-            self.tau_parts[leg] = t_leg
-        self.tau = ca.vertcat(*tau)
-        # linearly implicit in contact and limit forces: (M + dt D) qdd = F, i.e. one Newton
-        # step of backward Euler for them (D holds c + dt k), so the stiff contact cannot
-        # destabilise the fixed step
-        M, F = body["mass_forcing"](q, qd, self.tau, self.fext, pb)
-        self.qdd = spd_solve(M + cfg.dt * D, F)
-        self.pitch = (pitch, pitch_rate)
-
-    # --- power bookkeeping --------------------------------------------------------
-    def metabolic_powers(self, models: tuple[str, ...] = ("kr", "um", "bh")) -> dict:
-        """Metabolic power (W): ``"kr"`` per unit (list, r then l, UNITS order; Krishnaswamy
-        et al. 2011, the paper's eq. 13), ``"um"`` and ``"bh"`` totals over all units
-        (Umberger 2003; Bhargava 2004 / Anderson-Pandy).  Clutch units are isometric at
-        l_opt with activation F/F_max."""
-        P = self.P
-        out = {"kr": [], "um": 0.0, "bh": 0.0}
-        for leg in LEGS:
-            for u in mtu.UNITS:
-                frac = metabolics.DEFAULT_SLOW_TWITCH_FRACTION[SLOW_TWITCH[u.name]]
-                if u.kind == "hill":
-                    h = self.hill[leg][u.name]
-                    hp = h["hp"]
-                    l_norm = h["lce"] / hp.l_opt
-                    v_norm = h["v_ce"] / (hp.v_max * hp.l_opt)
-                    f_iso = muscle.force_length(l_norm, hp.w, hp.c)
-                    f_act = h["act"] * hp.f_max * f_iso * muscle.force_velocity(v_norm, hp.K, hp.N)
-                    act, exc, v_ce, f_max, l_opt, v_max = (h["act"], self.stim[leg][u.name], h["v_ce"], hp.f_max,
-                                                           hp.l_opt, hp.v_max)
-                else:
-                    f_max, l_opt, v_max = P[f"{u.name}_f_max"], P[f"{u.name}_l_opt"], P["clutch_v_max"]
-                    f_act = self.clutch_f[leg][u.name]["force"]
-                    act = exc = f_act / f_max
-                    l_norm, v_ce, f_iso = 1.0, 0.0, 1.0
-                mass = metabolics.muscle_mass(f_max, l_opt)
-                if "kr" in models:
-                    out["kr"].append(metabolics.krishnaswamy_power(act, f_max, v_max * l_opt, v_ce))
-                if "um" in models:
-                    out["um"] = out["um"] + metabolics.umberger2003_power(
-                        exc, act, l_norm, v_ce / l_opt, f_act, f_iso, mass, 1.0 - frac, v_max, l_opt=l_opt)
-                if "bh" in models:
-                    out["bh"] = out["bh"] + metabolics.bhargava2004_power(exc, act, l_norm, v_ce, f_act, f_iso,
-                                                                          mass, frac)
-        return out
-
-    def mechanical_powers(self):
-        """CE power of each Hill muscle, elastic power of each spring (+ ligament), joint
-        powers (W); lists ordered as the accumulator blocks of the state."""
-        ce, el, joint = [], [], []
-        qd = self.S["qd"]
-        for leg in LEGS:
-            for u in mtu.HILL:
-                h = self.hill[leg][u.name]
-                ce.append(-h["force"] * h["v_ce"])           # + when the fibre shortens under load
-            for u in mtu.UNITS:
-                if u.kind == "hill":
-                    h = self.hill[leg][u.name]
-                    el.append(-h["force"] * (h["v_mtu"] - h["v_ce"]))  # + when the tendon recoils
-                else:
-                    c = self.clutch_f[leg][u.name]
-                    el.append(-c["force"] * c["rate"])
-            el.append(self.lig[leg] * qd[LEG_Q[leg]][0])   # + when the ligament returns energy
-            for j in range(3):
-                joint.append(self.tau_parts[leg][j] * qd[LEG_Q[leg]][j])
-        return ce, el, joint
+_hill_params = hill_params  # the name neuromech.simulate imports
 
 
-def step_function(cfg: SimConfig) -> ca.Function:
-    """``walker_step(x, p) -> x_next`` as an SX function."""
+# --- the physical parts of one step: pure functions of the state at step n ---------------------
+
+
+class ContactPoint(NamedTuple):
+    """Ground reaction on one contact point (N, world axes), its stick-slip state for step n+1,
+    and the stiffness (N/m) and damping (N s/m) acting now, for the linearly implicit step."""
+
+    fx: ca.SX
+    fy: ca.SX
+    anchor_next: ca.SX
+    sliding_next: ca.SX
+    k_x: ca.SX
+    c_x: ca.SX
+    k_y: ca.SX
+    c_y: ca.SX
+
+
+def contact_params(P, weight) -> contact.ContactParams:
+    """Ground-contact parameters of the table, stiffnesses scaled by the body weight (N)."""
+    return contact.ContactParams(k_y=P["contact_ky_bw"] * weight, v_y_max=P["contact_vy_max"],
+                                 k_x=P["contact_kx_bw"] * weight, v_x_max=P["contact_vx_max"],
+                                 mu_stick=P["mu_stick"], mu_slide=P["mu_slide"], v_stick=P["v_stick"],
+                                 c_y_max=P["contact_cy_max"], c_x_max=P["contact_cx_max"])
+
+
+def ground_contact(cpos, cvel, S, cp: contact.ContactParams) -> dict[str, ContactPoint]:
+    """Every contact point by name (``heel_r``, ``ball_r``, ``heel_l``, ``ball_l``)."""
+    points = {}
+    for leg in LEGS:
+        for k, pt in enumerate(POINTS):
+            i = POINT_INDEX[f"{pt}_{leg}"]
+            fx, fy, a1, s1, (kx, cx), (ky, cy) = contact.contact_point_force(
+                cpos[i + 1], cvel[i + 1], cpos[i], cvel[i], S[f"anchor_{leg}"][k], S[f"sliding_{leg}"][k], cp,
+                with_damping=True)
+            points[f"{pt}_{leg}"] = ContactPoint(fx, fy, a1, s1, kx, cx, ky, cy)
+    return points
+
+
+def contact_damping(points: dict[str, ContactPoint], jac, dt: float):
+    """``D = sum (c + dt k) J^T J`` over the contact points in generalized coordinates (their
+    velocities are ``J qd``), for the linearly implicit step."""
+    D = ca.SX.zeros(N_Q, N_Q)
+    for name, c in points.items():
+        i = POINT_INDEX[name]
+        D = (D + (c.c_x + dt * c.k_x) * ca.mtimes(jac[i, :].T, jac[i, :])
+             + (c.c_y + dt * c.k_y) * ca.mtimes(jac[i + 1, :].T, jac[i + 1, :]))
+    return D
+
+
+class HillUnit(NamedTuple):
+    """A Hill-type muscle-tendon unit at step n (lengths m, velocities m/s, force N)."""
+
+    params: muscle.HillParams
+    l_mtu: ca.SX
+    v_mtu: ca.SX
+    lce: ca.SX
+    act: ca.SX
+    v_ce: ca.SX
+    force: ca.SX
+
+
+def hill_unit(u: mtu.Unit, lce, act, ang, rate, P) -> HillUnit:
+    hp = hill_params(u.name, P)
+    l_mtu = mtu.hill_mtu_length(u, ang, P)
+    v_ce, f_se = muscle.fibre_velocity(lce, act, l_mtu, hp)
+    return HillUnit(hp, l_mtu, mtu.length_rate(u, rate, P), lce, act, v_ce, f_se)
+
+
+class ClutchUnit(NamedTuple):
+    """A clutch-spring unit at step n: tendon force (N), unit length change (m) and its rate (m/s)."""
+
+    force: ca.SX
+    length: ca.SX
+    rate: ca.SX
+
+
+def clutch_unit(u: mtu.Unit, mode, lock, ang, rate, P) -> ClutchUnit:
+    length = mtu.length_change(u, ang, P)
+    f = clutch.clutch_force(mode, lock, length, P[f"{u.name}_k"], P[f"{u.name}_f_max"])
+    return ClutchUnit(f, length, mtu.length_rate(u, rate, P))
+
+
+class JointLimit(NamedTuple):
+    """Soft joint-limit torque (N m) and the stiffness and damping acting now."""
+
+    tau: ca.SX
+    k: ca.SX
+    c: ca.SX
+
+
+def joint_limits(ang, rate, P) -> dict[str, JointLimit]:
+    """Soft limits of a leg's joints (:data:`neuromech.contact.GEYER_LIMITS_RAD`), by joint."""
+    out = {}
+    for j, name in enumerate(JOINTS):
+        lo, hi = contact.GEYER_LIMITS_RAD[name]
+        out[name] = JointLimit(*contact.joint_limit_torque(ang[j], rate[j], lo, hi, P["limit_k"], P["limit_w_max"],
+                                                           P["limit_c_max"], with_damping=True))
+    return out
+
+
+class Machines(NamedTuple):
+    """A leg's state machines at step n (the ``fsm_<leg>`` block): ankle, knee and hip states
+    (:class:`neuromech.fsm.Ankle`, ``Knee``, ``Hip``), the knee's swing-flexed flag, time (s)
+    in the knee state."""
+
+    ankle: ca.SX
+    knee: ca.SX
+    hip: ca.SX
+    swing_flexed: ca.SX
+    knee_time: ca.SX
+
+
+class SoleusFeedback(NamedTuple):
+    """The soleus (APF) reflex contributions to its stimulation, 0 outside ankle stance."""
+
+    force: ca.SX
+    velocity: ca.SX
+    length: ca.SX
+
+
+class Stimulation(NamedTuple):
+    """Stimulation of each Hill muscle of a leg (clipped to [prestim, 1])."""
+
+    APF: ca.SX
+    HE: ca.SX
+    HF: ca.SX
+
+
+class Controls(NamedTuple):
+    stim: Stimulation
+    feedback: SoleusFeedback
+    thigh: ca.SX        #: thigh angle in the world (hip - pitch), rad, undelayed
+    thigh_rate: ca.SX
+
+
+def controls(leg: str, sm: Machines, apf: HillUnit, hip, hip_rate, pitch, pitch_rate, pitch_d, pitch_rate_d,
+             leg_load, S, P) -> Controls:
+    """Reflexes and PD controllers of a leg (delayed signals from the shift registers)."""
+    fF, fV, fL = reflex.apf_feedback(delay.delayed(S[f"buf_apf_F_{leg}"], apf.force),
+                                     delay.delayed(S[f"buf_apf_v_{leg}"], apf.v_ce),
+                                     delay.delayed(S[f"buf_apf_l_{leg}"], apf.lce), P)
+    on = fsm.in_state(sm.ankle, fsm.Ankle.STANCE)
+    fb = SoleusFeedback(ca.if_else(on, fF, 0.0), ca.if_else(on, fV, 0.0), ca.if_else(on, fL, 0.0))
+    s_apf = reflex.clip_stim(ca.if_else(on, P["prestim"] + fF + fV + fL, P["prestim"]), P)
+    thigh = hip - pitch
+    thigh_rate = hip_rate - pitch_rate
+    he_st, hf_st = reflex.hat_balance(pitch_d, pitch_rate_d, P, leg_load)
+    # swing: protraction to thigh_ref1, then (knee state 1 in swing: after maximum knee
+    # extension, or landed but not yet flat) retraction to thigh_ref1 - thigh_retract
+    ref = ca.if_else(fsm.in_state(sm.knee, fsm.Knee.EARLY_STANCE), P["thigh_ref1"] - P["thigh_retract"],
+                     P["thigh_ref1"])
+    he_sw, hf_sw = reflex.thigh_swing(delay.delayed(S[f"buf_thigh_{leg}"], thigh),
+                                      delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P)
+    stance = fsm.in_state(sm.hip, fsm.Hip.STANCE)
+    s_he = reflex.clip_stim(ca.if_else(stance, he_st, he_sw), P)
+    s_hf = reflex.clip_stim(ca.if_else(stance, hf_st, hf_sw), P)
+    return Controls(Stimulation(s_apf, s_he, s_hf), fb, thigh, thigh_rate)
+
+
+class FootEvents(NamedTuple):
+    """Gait events of a foot at step n (loads at step n) and its contact state for step n+1."""
+
+    heel_strike: ca.SX
+    toe_off: ca.SX
+    foot_flat: ca.SX
+    loaded_next: ca.SX
+    unloaded_time_next: ca.SX
+    phase_time_next: ca.SX
+
+
+def foot_events(heel: ContactPoint, ball: ContactPoint, loaded, thr, dt: float, P) -> FootEvents:
+    """Debounced contact events (:func:`neuromech.fsm.foot_contact`); ``loaded`` is the
+    ``loaded_<leg>`` block, ``thr`` the load (N) that counts as contact."""
+    heel_l = heel.fy > thr
+    ball_l = ball.fy > thr
+    hs, to, loaded1, off1, phase1 = fsm.foot_contact(loaded[0], loaded[1], loaded[2], ca.logic_or(heel_l, ball_l),
+                                                     dt, P["event_debounce"], P["swing_min"])
+    # foot flat: the ball loaded while the foot is in contact (a landing on the ball is foot
+    # flat at once)
+    return FootEvents(hs, to, ca.logic_and(ball_l, loaded1 > 0.5), loaded1, off1, phase1)
+
+
+class Leg(NamedTuple):
+    """Everything of one leg at step n."""
+
+    machines: Machines
+    hill: dict[str, HillUnit]       #: by unit name (mtu.HILL)
+    clutch: dict[str, ClutchUnit]   #: by unit name (mtu.CLUTCH)
+    ligament: ca.SX                 #: hip ligament torque (N m)
+    limits: dict[str, JointLimit]   #: by joint
+    tau: tuple                      #: joint torques (hip, knee, ankle), N m, + in the + angle direction
+    controls: Controls
+    events: FootEvents
+
+
+def leg_torques(hill: dict[str, HillUnit], clutches: dict[str, ClutchUnit], t_lig, limits: dict[str, JointLimit],
+                t_pd, P) -> tuple:
+    """Joint torques (hip, knee, ankle) of a leg: muscles, clutches, ligament, limits, swing PD."""
+    t = [0.0, 0.0, 0.0]
+    for u in mtu.HILL:
+        t = [a + b for a, b in zip(t, mtu.joint_torques(u, hill[u.name].force, P))]
+    for u in mtu.CLUTCH:
+        t = [a + b for a, b in zip(t, mtu.joint_torques(u, clutches[u.name].force, P))]
+    t[0] = t[0] + t_lig
+    for j, name in enumerate(JOINTS):
+        t[j] = t[j] + limits[name].tau
+    t[2] = t[2] + t_pd
+    return tuple(t)
+
+
+class Terms(NamedTuple):
+    """Everything computed from the state at step n, shared by the step and the outputs."""
+
+    cfg: SimConfig
+    S: dict          #: state blocks by name (:func:`state_layout`)
+    P: dict          #: parameters by name
+    points: dict[str, ContactPoint]
+    legs: dict[str, Leg]
+    pitch: ca.SX
+    pitch_rate: ca.SX
+    qdd: ca.SX
+    pb: ca.SX        #: the body's parameters (the first N_BODY_PARAMS of p)
+
+
+def terms(x, p, cfg: SimConfig) -> Terms:
+    """Compose the step's physical parts at state ``x`` with parameters ``p``."""
     L = state_layout(cfg)
-    x = ca.SX.sym("x", L.size)
-    p = ca.SX.sym("p", N_PARAMS)
-    T = _Terms(x, p, cfg)
-    S, P, dt = T.S, T.P, cfg.dt
+    S = {k: x[sl] for k, sl in L.blocks.items()}
+    P = {n: p[i] for i, n in enumerate(PARAM_NAMES)}
+    body = body_functions()
+    pb = p[:N_BODY_PARAMS]
+    q, qd = S["q"], S["qd"]
+    cpos, cvel = body["contact_points"](q, qd, pb)
+    weight = total_mass(P) * P["g"]
+    points = ground_contact(cpos, cvel, S, contact_params(P, weight))
+    # D = damping + dt x stiffness of the contact points and joint limits in generalized
+    # coordinates, for the linearly implicit step: contact velocities are J qd, so a point
+    # with damping c and stiffness k adds (c + dt k) J^T J
+    D = contact_damping(points, ca.jacobian(cvel, x)[:, L["qd"]], cfg.dt)
+    thr = P["load_thr_bw"] * weight
+    pitch, pitch_rate = q[2], qd[2]
+    pitch_d = delay.delayed(S["buf_pitch"], pitch)
+    pitch_rate_d = delay.delayed(S["buf_pitch_rate"], pitch_rate)
+    legs = {}
+    for leg in LEGS:
+        ang, rate = q[LEG_Q[leg]], qd[LEG_Q[leg]]
+        st = S[f"fsm_{leg}"]
+        sm = Machines(*(st[i] for i in range(5)))
+        hill = {u.name: hill_unit(u, S[f"lce_{leg}"][k], S[f"act_{leg}"][k], ang, rate, P)
+                for k, u in enumerate(mtu.HILL)}
+        clutches = {u.name: clutch_unit(u, S[f"cmode_{leg}"][k], S[f"clock_{leg}"][k], ang, rate, P)
+                    for k, u in enumerate(mtu.CLUTCH)}
+        t_lig = reflex.hip_ligament_torque(ang[0], P)
+        limits = joint_limits(ang, rate, P)
+        for j, name in enumerate(JOINTS):
+            qi = LEG_Q[leg].start + j
+            D[qi, qi] = D[qi, qi] + limits[name].c + cfg.dt * limits[name].k
+        t_pd = ca.if_else(fsm.in_state(sm.ankle, fsm.Ankle.SWING), reflex.ankle_swing_torque(ang[2], rate[2], P), 0.0)
+        heel, ball = points[f"heel_{leg}"], points[f"ball_{leg}"]
+        leg_load = ca.fmin(1.0, (heel.fy + ball.fy) / weight)
+        ctl = controls(leg, sm, hill["APF"], ang[0], rate[0], pitch, pitch_rate, pitch_d, pitch_rate_d, leg_load,
+                       S, P)
+        legs[leg] = Leg(sm, hill, clutches, t_lig, limits, leg_torques(hill, clutches, t_lig, limits, t_pd, P), ctl,
+                        foot_events(heel, ball, S[f"loaded_{leg}"], thr, cfg.dt, P))
+    tau = ca.vertcat(*[t for leg in LEGS for t in legs[leg].tau])
+    fext = ca.vertcat(*[f for name in sorted(POINT_INDEX, key=POINT_INDEX.get)
+                         for f in (points[name].fx, points[name].fy)])
+    # linearly implicit in contact and limit forces: (M + dt D) qdd = F, i.e. one Newton
+    # step of backward Euler for them (D holds c + dt k), so the stiff contact cannot
+    # destabilise the fixed step
+    M, F = body["mass_forcing"](q, qd, tau, fext, pb)
+    return Terms(cfg, S, P, points, legs, pitch, pitch_rate, spd_solve(M + cfg.dt * D, F), pb)
+
+
+# --- power bookkeeping ------------------------------------------------------------------------
+
+
+class UnitMetabolics(NamedTuple):
+    """Metabolic power (W) of one unit: Krishnaswamy et al. 2011 (the paper's eq. 13), Umberger
+    2003, Bhargava 2004 / Anderson-Pandy (``None`` where not asked for)."""
+
+    kr: ca.SX | None
+    um: ca.SX | None
+    bh: ca.SX | None
+
+
+def unit_metabolics(u: mtu.Unit, leg: Leg, P, models: tuple[str, ...] = ("kr", "um", "bh")) -> UnitMetabolics:
+    """Clutch units are isometric at l_opt with activation F/F_max."""
+    frac = metabolics.DEFAULT_SLOW_TWITCH_FRACTION[SLOW_TWITCH[u.name]]
+    if u.kind == "hill":
+        h = leg.hill[u.name]
+        hp = h.params
+        l_norm = h.lce / hp.l_opt
+        v_norm = h.v_ce / (hp.v_max * hp.l_opt)
+        f_iso = muscle.force_length(l_norm, hp.w, hp.c)
+        f_act = h.act * hp.f_max * f_iso * muscle.force_velocity(v_norm, hp.K, hp.N)
+        act, exc, v_ce, f_max, l_opt, v_max = (h.act, getattr(leg.controls.stim, u.name), h.v_ce, hp.f_max,
+                                               hp.l_opt, hp.v_max)
+    else:
+        f_max, l_opt, v_max = P[f"{u.name}_f_max"], P[f"{u.name}_l_opt"], P["clutch_v_max"]
+        f_act = leg.clutch[u.name].force
+        act = exc = f_act / f_max
+        l_norm, v_ce, f_iso = 1.0, 0.0, 1.0
+    mass = metabolics.muscle_mass(f_max, l_opt)
+    kr = metabolics.krishnaswamy_power(act, f_max, v_max * l_opt, v_ce) if "kr" in models else None
+    um = (metabolics.umberger2003_power(exc, act, l_norm, v_ce / l_opt, f_act, f_iso, mass, 1.0 - frac, v_max,
+                                        l_opt=l_opt) if "um" in models else None)
+    bh = metabolics.bhargava2004_power(exc, act, l_norm, v_ce, f_act, f_iso, mass, frac) if "bh" in models else None
+    return UnitMetabolics(kr, um, bh)
+
+
+def metabolic_powers(T: Terms, models: tuple[str, ...] = ("kr", "um", "bh")) -> UnitMetabolics:
+    """``kr``: per unit (list, r then l, UNITS order); ``um``, ``bh``: totals over all units."""
+    per = [unit_metabolics(u, T.legs[leg], T.P, models) for leg in LEGS for u in mtu.UNITS]
+    um, bh = 0.0, 0.0
+    for m in per:
+        if "um" in models:
+            um = um + m.um
+        if "bh" in models:
+            bh = bh + m.bh
+    return UnitMetabolics([m.kr for m in per], um, bh)
+
+
+class MechanicalPowers(NamedTuple):
+    """CE power of each Hill muscle, elastic power of each spring (+ ligament), joint powers (W);
+    lists ordered as the accumulator blocks of the state."""
+
+    ce: list
+    el: list
+    joint: list
+
+
+def mechanical_powers(T: Terms) -> MechanicalPowers:
+    ce, el, joint = [], [], []
+    qd = T.S["qd"]
+    for leg in LEGS:
+        lg = T.legs[leg]
+        for u in mtu.HILL:
+            h = lg.hill[u.name]
+            ce.append(-h.force * h.v_ce)           # + when the fibre shortens under load
+        for u in mtu.UNITS:
+            if u.kind == "hill":
+                h = lg.hill[u.name]
+                el.append(-h.force * (h.v_mtu - h.v_ce))  # + when the tendon recoils
+            else:
+                c = lg.clutch[u.name]
+                el.append(-c.force * c.rate)
+        el.append(lg.ligament * qd[LEG_Q[leg]][0])   # + when the ligament returns energy
+        for j in range(3):
+            joint.append(lg.tau[j] * qd[LEG_Q[leg]][j])
+    return MechanicalPowers(ce, el, joint)
+
+
+# --- the step and the outputs ------------------------------------------------------------------
+
+
+def next_machines(sm: Machines, ev: FootEvents, knee_rate, knee_rate1, knee1_angle, dt: float, P) -> Machines:
+    """The state machines at step n+1 from the events of step n (knee-velocity sign changes
+    between n and n+1)."""
+    ankle1 = fsm.ankle_next(sm.ankle, ev.heel_strike, ev.foot_flat, ev.toe_off)
+    ready = sm.knee_time >= P["knee_refractory"]
+    knee1, flexed1 = fsm.knee_next(sm.knee, sm.swing_flexed, ev.heel_strike, ev.toe_off,
+                                   ca.logic_and(ready, ca.logic_and(knee_rate > 0, knee_rate1 <= 0)),
+                                   ca.logic_and(ready, ca.logic_and(knee_rate < 0, knee_rate1 >= 0)),
+                                   knee1_angle <= P["knee_ref"],
+                                   ca.logic_and(ev.loaded_next > 0.5, ev.phase_time_next >= P["knee_refractory"]))
+    hip1 = fsm.hip_next(sm.hip, ev.foot_flat, ev.toe_off)
+    knee_time1 = ca.if_else(sum(fsm.entered(sm.knee, knee1, k) for k in fsm.Knee) > 0, 0.0, sm.knee_time + dt)
+    return Machines(ankle1, knee1, hip1, flexed1, knee_time1)
+
+
+#: the machine and state in which each clutch unit engages (Fig. 2)
+CLUTCH_ENGAGE = {"AD": ("ankle", fsm.Ankle.LOADING), "KE": ("knee", fsm.Knee.EARLY_STANCE),
+                 "AKP": ("knee", fsm.Knee.LATE_STANCE), "KHA": ("knee", fsm.Knee.EARLY_SWING),
+                 "KHP": ("knee", fsm.Knee.LATE_SWING), "KF": ("knee", fsm.Knee.LATE_SWING)}
+
+
+def next_clutches(sm: Machines, sm1: Machines, mode, lock, ang1, P) -> tuple:
+    """Clutch modes and locks at step n+1 (a clutch engaged at a transition locks at the unit
+    length of step n+1)."""
+    modes, locks = [], []
+    for k, u in enumerate(mtu.CLUTCH):
+        machine, state = CLUTCH_ENGAGE[u.name]
+        s0, s1 = getattr(sm, machine), getattr(sm1, machine)
+        m1, l1 = clutch.clutch_update(mode[k], lock[k], mtu.length_change(u, ang1, P), fsm.entered(s0, s1, state),
+                                      fsm.in_state(s1, state), P[f"{u.name}_k"], P[f"{u.name}_f_max"])
+        modes.append(m1)
+        locks.append(l1)
+    return ca.vertcat(*modes), ca.vertcat(*locks)
+
+
+def next_state(T: Terms):
+    """``x_next`` from the terms at step n (semi-implicit Euler; see the module docstring)."""
+    S, P, dt = T.S, T.P, T.cfg.dt
+    L = state_layout(T.cfg)
     q, qd = S["q"], S["qd"]
     qd1 = qd + dt * T.qdd
     q1 = q + dt * qd1
     new = {k: S[k] for k in L.blocks}
     new["q"], new["qd"] = q1, qd1
     for leg in LEGS:
-        ang1 = q1[LEG_Q[leg]]
+        lg = T.legs[leg]
+        ev = lg.events
         ki = LEG_Q[leg].start + 1
-        ev = T.events[leg]
-        st = S[f"fsm_{leg}"]
-        ankle1 = fsm.ankle_next(st[0], ev["heel_strike"], ev["foot_flat"], ev["toe_off"])
-        ready = st[4] >= P["knee_refractory"]
-        knee1, flexed1 = fsm.knee_next(st[1], st[3], ev["heel_strike"], ev["toe_off"],
-                                       ca.logic_and(ready, ca.logic_and(qd[ki] > 0, qd1[ki] <= 0)),
-                                       ca.logic_and(ready, ca.logic_and(qd[ki] < 0, qd1[ki] >= 0)),
-                                       q1[ki] <= P["knee_ref"],
-                                       ca.logic_and(ev["loaded_next"] > 0.5,
-                                                    ev["phase_time_next"] >= P["knee_refractory"]))
-        hip1 = fsm.hip_next(st[2], ev["foot_flat"], ev["toe_off"])
-        knee_time1 = ca.if_else(sum(fsm.entered(st[1], knee1, k) for k in fsm.Knee) > 0, 0.0, st[4] + dt)
-        new[f"fsm_{leg}"] = ca.vertcat(ankle1, knee1, hip1, flexed1, knee_time1)
-        new[f"loaded_{leg}"] = ca.vertcat(ev["loaded_next"], ev["unloaded_time_next"], ev["phase_time_next"])
-        # the state in which each clutch unit engages (Fig. 2)
-        engage_in = {"AD": (st[0], ankle1, fsm.Ankle.LOADING), "KE": (st[1], knee1, fsm.Knee.EARLY_STANCE),
-                     "AKP": (st[1], knee1, fsm.Knee.LATE_STANCE), "KHA": (st[1], knee1, fsm.Knee.EARLY_SWING),
-                     "KHP": (st[1], knee1, fsm.Knee.LATE_SWING), "KF": (st[1], knee1, fsm.Knee.LATE_SWING)}
-        engage = {u: (fsm.entered(s0, s1, k), fsm.in_state(s1, k)) for u, (s0, s1, k) in engage_in.items()}
-        modes, locks = [], []
-        for k, u in enumerate(mtu.CLUTCH):
-            e, active = engage[u.name]
-            m1, l1 = clutch.clutch_update(S[f"cmode_{leg}"][k], S[f"clock_{leg}"][k],
-                                          mtu.length_change(u, ang1, P), e, active, P[f"{u.name}_k"],
-                                          P[f"{u.name}_f_max"])
-            modes.append(m1)
-            locks.append(l1)
-        new[f"cmode_{leg}"], new[f"clock_{leg}"] = ca.vertcat(*modes), ca.vertcat(*locks)
+        sm1 = next_machines(lg.machines, ev, qd[ki], qd1[ki], q1[ki], dt, P)
+        new[f"fsm_{leg}"] = ca.vertcat(*sm1)
+        new[f"loaded_{leg}"] = ca.vertcat(ev.loaded_next, ev.unloaded_time_next, ev.phase_time_next)
+        new[f"cmode_{leg}"], new[f"clock_{leg}"] = next_clutches(lg.machines, sm1, S[f"cmode_{leg}"],
+                                                                 S[f"clock_{leg}"], q1[LEG_Q[leg]], P)
         lce1, act1 = [], []
         for u in mtu.HILL:
-            h = T.hill[leg][u.name]
-            lce1.append(muscle.fibre_length_step(h["lce"], h["act"], h["l_mtu"], dt, h["hp"]))
-            act1.append(muscle.activation_step(h["act"], T.stim[leg][u.name], dt, P["tau_act"]))
+            h = lg.hill[u.name]
+            lce1.append(muscle.fibre_length_step(h.lce, h.act, h.l_mtu, dt, h.params))
+            act1.append(muscle.activation_step(h.act, getattr(lg.controls.stim, u.name), dt, P["tau_act"]))
         new[f"lce_{leg}"], new[f"act_{leg}"] = ca.vertcat(*lce1), ca.vertcat(*act1)
-        new[f"anchor_{leg}"], new[f"sliding_{leg}"] = T.anchor_next[leg], T.sliding_next[leg]
-        apf = T.hill[leg]["APF"]
-        new[f"buf_apf_F_{leg}"] = delay.push(S[f"buf_apf_F_{leg}"], apf["force"])
-        new[f"buf_apf_v_{leg}"] = delay.push(S[f"buf_apf_v_{leg}"], apf["v_ce"])
-        new[f"buf_apf_l_{leg}"] = delay.push(S[f"buf_apf_l_{leg}"], apf["lce"])
-        thigh, thigh_rate = T.thigh[leg]
-        new[f"buf_thigh_{leg}"] = delay.push(S[f"buf_thigh_{leg}"], thigh)
-        new[f"buf_thigh_rate_{leg}"] = delay.push(S[f"buf_thigh_rate_{leg}"], thigh_rate)
-    new["buf_pitch"] = delay.push(S["buf_pitch"], T.pitch[0])
-    new["buf_pitch_rate"] = delay.push(S["buf_pitch_rate"], T.pitch[1])
+        new[f"anchor_{leg}"] = ca.vertcat(*(T.points[f"{pt}_{leg}"].anchor_next for pt in POINTS))
+        new[f"sliding_{leg}"] = ca.vertcat(*(T.points[f"{pt}_{leg}"].sliding_next for pt in POINTS))
+        apf, ctl = lg.hill["APF"], lg.controls
+        for sig, value in (("apf_F", apf.force), ("apf_v", apf.v_ce), ("apf_l", apf.lce), ("thigh", ctl.thigh),
+                           ("thigh_rate", ctl.thigh_rate)):
+            new[f"buf_{sig}_{leg}"] = delay.push(S[f"buf_{sig}_{leg}"], value)
+    new["buf_pitch"] = delay.push(S["buf_pitch"], T.pitch)
+    new["buf_pitch_rate"] = delay.push(S["buf_pitch_rate"], T.pitch_rate)
     new["time"] = S["time"] + dt
     # only the paper's metabolic model is integrated every step; Umberger and Bhargava are
     # recorded outputs (their pow/exp terms would cost ~35 % of the step), integrated from
     # the recorded samples by the trapezoid rule (neuromech.report)
-    kr = T.metabolic_powers(("kr",))["kr"]
-    ce, el, joint = T.mechanical_powers()
+    kr = metabolic_powers(T, ("kr",)).kr
+    mech = mechanical_powers(T)
     new["E_met_kr"] = S["E_met_kr"] + dt * ca.vertcat(*kr)
-    ce, el, joint = ca.vertcat(*ce), ca.vertcat(*el), ca.vertcat(*joint)
+    ce, el, joint = ca.vertcat(*mech.ce), ca.vertcat(*mech.el), ca.vertcat(*mech.joint)
     new["W_ce_pos"] = S["W_ce_pos"] + dt * ca.fmax(ce, 0)
     new["W_ce_neg"] = S["W_ce_neg"] + dt * ca.fmin(ce, 0)
     new["W_el_pos"] = S["W_el_pos"] + dt * ca.fmax(el, 0)
     new["W_joint_pos"] = S["W_joint_pos"] + dt * ca.fmax(joint, 0)
     new["W_joint_neg"] = S["W_joint_neg"] + dt * ca.fmin(joint, 0)
-    x1 = ca.vertcat(*[new[k] for k in L.blocks])
-    return ca.Function("walker_step", [x, p], [x1], ["x", "p"], ["x_next"], {"cse": True})
+    return ca.vertcat(*[new[k] for k in L.blocks])
+
+
+def outputs(T: Terms):
+    """The recorded outputs at step n (:func:`output_layout`)."""
+    body = body_functions()
+    P, pb = T.P, T.pb
+    q, qd = T.S["q"], T.S["qd"]
+    ke, pe = body["energy"](q, qd, pb)
+    com, comv = body["body_com"](q, qd, pb)
+    el = 0.0
+    y = []
+    for leg in LEGS:
+        y.append(ca.vertcat(*T.legs[leg].tau))
+    for leg in LEGS:
+        y.append(ca.vertcat(*[v for pt in POINTS for v in (T.points[f"{pt}_{leg}"].fx, T.points[f"{pt}_{leg}"].fy)]))
+    for leg in LEGS:
+        lg = T.legs[leg]
+        y.append(ca.vertcat(*[lg.hill[u.name].force if u.kind == "hill" else lg.clutch[u.name].force
+                              for u in mtu.UNITS]))
+        y.append(ca.vertcat(*[getattr(lg.controls.stim, u.name) for u in mtu.HILL]))
+        y.append(ca.vertcat(*[lg.hill[u.name].v_ce for u in mtu.HILL]))
+        y.append(ca.vertcat(*[lg.hill[u.name].l_mtu for u in mtu.HILL]))
+        y.append(ca.vertcat(*lg.controls.feedback))
+        y.append(lg.ligament)
+        for u in mtu.HILL:
+            el = el + 0.5 * lg.hill[u.name].force ** 2 / P[f"{u.name}_k"]
+        for u in mtu.CLUTCH:
+            el = el + 0.5 * lg.clutch[u.name].force ** 2 / P[f"{u.name}_k"]
+        el = el + 0.5 * lg.ligament ** 2 / P["lig_k"]
+    met = metabolic_powers(T)
+    y += [ca.vertcat(*met.kr), met.um, met.bh, ca.vertcat(ke, pe, el), ca.vertcat(com, comv)]
+    return ca.vertcat(*y)
+
+
+@lru_cache(maxsize=8)
+def _functions(cfg: SimConfig) -> tuple[ca.Function, ca.Function]:
+    """``walker_step`` and ``walker_outputs``, built from one set of terms."""
+    L = state_layout(cfg)
+    x = ca.SX.sym("x", L.size)
+    p = ca.SX.sym("p", N_PARAMS)
+    T = terms(x, p, cfg)
+    step = ca.Function("walker_step", [x, p], [next_state(T)], ["x", "p"], ["x_next"], {"cse": True})
+    out = ca.Function("walker_outputs", [x, p], [outputs(T)], ["x", "p"], ["y"], {"cse": True})
+    return step, out
+
+
+def step_function(cfg: SimConfig) -> ca.Function:
+    """``walker_step(x, p) -> x_next`` as an SX function."""
+    return _functions(cfg)[0]
 
 
 def output_layout() -> Layout:
@@ -422,39 +660,7 @@ def output_layout() -> Layout:
 
 def output_function(cfg: SimConfig) -> ca.Function:
     """``walker_outputs(x, p) -> y`` (see :func:`output_layout`)."""
-    L = state_layout(cfg)
-    x = ca.SX.sym("x", L.size)
-    p = ca.SX.sym("p", N_PARAMS)
-    T = _Terms(x, p, cfg)
-    body = body_functions()
-    pb = p[:N_BODY_PARAMS]
-    q, qd = T.S["q"], T.S["qd"]
-    ke, pe = body["energy"](q, qd, pb)
-    com, comv = body["body_com"](q, qd, pb)
-    P = T.P
-    el = 0.0
-    y = []
-    for leg in LEGS:
-        y.append(ca.vertcat(*T.tau_parts[leg]))
-    for leg in LEGS:
-        y.append(ca.vertcat(*[v for pt in POINTS for v in (T.fx[(leg, pt)], T.fy[(leg, pt)])]))
-    for leg in LEGS:
-        forces = [T.hill[leg][u.name]["force"] if u.kind == "hill" else T.clutch_f[leg][u.name]["force"]
-                  for u in mtu.UNITS]
-        y.append(ca.vertcat(*forces))
-        y.append(ca.vertcat(*[T.stim[leg][u.name] for u in mtu.HILL]))
-        y.append(ca.vertcat(*[T.hill[leg][u.name]["v_ce"] for u in mtu.HILL]))
-        y.append(ca.vertcat(*[T.hill[leg][u.name]["l_mtu"] for u in mtu.HILL]))
-        y.append(ca.vertcat(*T.fb[leg]))
-        y.append(T.lig[leg])
-        for u in mtu.HILL:
-            el = el + 0.5 * T.hill[leg][u.name]["force"] ** 2 / P[f"{u.name}_k"]
-        for u in mtu.CLUTCH:
-            el = el + 0.5 * T.clutch_f[leg][u.name]["force"] ** 2 / P[f"{u.name}_k"]
-        el = el + 0.5 * T.lig[leg] ** 2 / P["lig_k"]
-    met = T.metabolic_powers()
-    y += [ca.vertcat(*met["kr"]), met["um"], met["bh"], ca.vertcat(ke, pe, el), ca.vertcat(com, comv)]
-    return ca.Function("walker_outputs", [x, p], [ca.vertcat(*y)], ["x", "p"], ["y"], {"cse": True})
+    return _functions(cfg)[1]
 
 
 def chunk_functions(cfg: SimConfig) -> dict[str, ca.Function]:
