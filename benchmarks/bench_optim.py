@@ -61,7 +61,7 @@ def _timed(f, *a) -> float:
 
 def overhead(spec: ProblemSpec, X) -> dict:
     """Per evaluation: total wall time, time inside compiled chunks, the rest."""
-    from neuromech.simulate import initial_state
+    from neuromech.runner import initial_state
     from neuromech.walker import load_walker
 
     ctx = context(spec)
@@ -76,7 +76,7 @@ def overhead(spec: ProblemSpec, X) -> dict:
         finally:
             spent[0] += time.perf_counter() - t0
 
-    import neuromech.simulate as sim
+    import neuromech.runner as sim
 
     start_state = sim.start_state
     in_start = [0.0]

@@ -192,8 +192,8 @@ def misclassification(res, duration: float) -> str | None:
 def _worker(conn, duration: float) -> None:
     import json
 
-    from neuromech.report import summarize
-    from neuromech.simulate import simulate
+    from neuromech.metrics import summarize
+    from neuromech.runner import simulate
 
     simulate(__import__("neuromech.params", fromlist=["nominal_params"]).nominal_params(), 0.01)  # warm up
     conn.send("ready")

@@ -229,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fps", type=float, default=25.0, help="frames per second of the video")
     ap.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time")
     args = ap.parse_args(argv)
-    from neuromech.simulate import load_params, simulate
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
 
     try:
         src = participant_file(int(args.participant)) if args.participant.isdigit() else Path(args.participant)

@@ -91,7 +91,7 @@ int main(int argc, char** argv) {{
 
 def export_walker(out_dir: Path, basename: str = "walker", cfg: SimConfig | None = None) -> list[Path]:
     """Export ``walker_step`` and ``walker_outputs`` with the simulating example driver."""
-    from neuromech.simulate import initial_state
+    from neuromech.runner import initial_state
 
     cfg = cfg or SimConfig()
     p = nominal_params()

@@ -2,11 +2,11 @@
 
 Each ``fig*`` function takes arrays (gait-cycle statistics or COT/R values) and an output path
 and writes a PNG (returning its path); none runs a simulation.  :func:`cycle_data` turns a
-:class:`~neuromech.simulate.SimResult` into the cycle statistics the figures take, with the
-gait events of :func:`neuromech.report.gait_events` and the cycle maths of
-:mod:`neuromech.analysis` (``cycle_mean_sd``, ``max_cross_correlation``).
+:class:`~neuromech.runner.SimResult` into the cycle statistics the figures take, with the
+gait events of :func:`neuromech.metrics.gait_events` and the cycle maths of
+:mod:`neuromech.gait` (``cycle_mean_sd``, ``max_cross_correlation``).
 
-Cycle statistics are :class:`neuromech.analysis.CycleStats` (``pct``, ``mean``, ``sd``,
+Cycle statistics are :class:`neuromech.gait.CycleStats` (``pct``, ``mean``, ``sd``,
 ``cycles``), keyed by
 
 ======================  ==========  ===================================================
@@ -20,8 +20,8 @@ key                     unit        quantity (model convention, right leg)
 ======================  ==========  ===================================================
 
 Human references: Winter (1991) for angles and GRF, Dorschky et al. (2019) P01 for the joint
-moments (per kg), as :func:`neuromech.report.correlations` uses them; R is eq. (14),
-:func:`neuromech.analysis.max_cross_correlation` of the model's mean cycle against the
+moments (per kg), as :func:`neuromech.metrics.correlations` uses them; R is eq. (14),
+:func:`neuromech.gait.max_cross_correlation` of the model's mean cycle against the
 reference mean.
 """
 
@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuromech import analysis
+from neuromech import gait
 from neuromech.reference_data import load_reference
 
 JOINTS = ("hip", "knee", "ankle")
@@ -62,13 +62,13 @@ def _plt():
     return plt
 
 
-def cycle_data(res, strides=None, leg: str = "r", n: int = 101) -> dict[str, analysis.CycleStats]:
+def cycle_data(res, strides=None, leg: str = "r", n: int = 101) -> dict[str, gait.CycleStats]:
     """Cycle statistics (module table) of a simulation over ``strides`` (heel-strike times of
     ``leg``, or (k, 2) start/end pairs; default: that leg's heel strikes from
-    :func:`neuromech.report.gait_events`, at least two needed)."""
+    :func:`neuromech.metrics.gait_events`, at least two needed)."""
     from eom.params import total_mass
+    from neuromech.metrics import gait_events
     from neuromech.params import PARAM_NAMES
-    from neuromech.report import gait_events
 
     if strides is None:
         strides = gait_events(res)[leg].heel_strike
@@ -86,7 +86,7 @@ def cycle_data(res, strides=None, leg: str = "r", n: int = 101) -> dict[str, ana
         sig[f"grf_{ax}"] = (res.y(f"grf_heel_{ax}_{leg}") + res.y(f"grf_ball_{ax}_{leg}")) / weight
     for e in ("E_potential", "E_kinetic", "E_elastic"):
         sig[e] = res.y(e)
-    return {k: analysis.cycle_mean_sd(res.t, v, strides, n=n) for k, v in sig.items()}
+    return {k: gait.cycle_mean_sd(res.t, v, strides, n=n) for k, v in sig.items()}
 
 
 def reference_curve(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -100,11 +100,11 @@ def reference_curve(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pct, np.append(mean, mean[0]), np.append(sd, sd[0])
 
 
-def correlation(key: str, model: analysis.CycleStats) -> float:
+def correlation(key: str, model: gait.CycleStats) -> float:
     """R (eq. 14) of the model's mean cycle against the human mean for ``key``."""
     name, q = REFERENCE[key]
     ref = load_reference(name)
-    return float(analysis.max_cross_correlation(model.mean, ref.model_mean(q), model_pct=model.pct,
+    return float(gait.max_cross_correlation(model.mean, ref.model_mean(q), model_pct=model.pct,
                                                 reference_pct=ref.gait_cycle_pct))
 
 
@@ -113,7 +113,7 @@ def _band(ax, pct, mean, sd, colour, label):
     ax.plot(pct, mean, color=colour, lw=1.8, label=label)
 
 
-def _cycle_panel(ax, key: str, model: analysis.CycleStats, ylabel: str, title: str) -> float:
+def _cycle_panel(ax, key: str, model: gait.CycleStats, ylabel: str, title: str) -> float:
     pr, mr, sr = reference_curve(key)
     _band(ax, pr, mr, np.nan_to_num(sr), HUMAN_COLOUR, "human mean ± SD")
     k = model.cycles.shape[0]
@@ -136,7 +136,7 @@ def _save(fig, path) -> Path:
     return path
 
 
-def fig4_joints(model: Mapping[str, analysis.CycleStats], path, title: str | None = None) -> Path:
+def fig4_joints(model: Mapping[str, gait.CycleStats], path, title: str | None = None) -> Path:
     """Fig. 4: hip, knee and ankle angles (top) and torques (bottom) over the gait cycle,
     model mean ± SD over strides against the human mean ± SD, with R in each panel."""
     plt = _plt()
@@ -153,7 +153,7 @@ def fig4_joints(model: Mapping[str, analysis.CycleStats], path, title: str | Non
     return _save(fig, path)
 
 
-def fig5_grf(model: Mapping[str, analysis.CycleStats], path, title: str | None = None) -> Path:
+def fig5_grf(model: Mapping[str, gait.CycleStats], path, title: str | None = None) -> Path:
     """Fig. 5: horizontal and vertical ground reaction force over the gait cycle, model mean ±
     SD against Winter's (1991) mean ± SD, with R in each panel."""
     plt = _plt()
@@ -168,7 +168,7 @@ def fig5_grf(model: Mapping[str, analysis.CycleStats], path, title: str | None =
     return _save(fig, path)
 
 
-def fig6_energy(model: Mapping[str, analysis.CycleStats], path, title: str | None = None) -> Path:
+def fig6_energy(model: Mapping[str, gait.CycleStats], path, title: str | None = None) -> Path:
     """Fig. 6: potential + kinetic, elastic and total (their sum) energy over the gait cycle,
     mean ± SD over strides.  Each curve is drawn relative to the minimum of its mean (the
     absolute level, mostly m g h, would hide the exchange)."""

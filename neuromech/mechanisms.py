@@ -1,7 +1,7 @@
 """Is the paper's gait cycle there?  Measurements of a walk's mechanisms (Endo & Herr 2014, Fig. 2
 and Section III-D), for tests and for choosing parameter sets.
 
-All functions take a :class:`neuromech.simulate.SimResult` and use the right leg's (or the given
+All functions take a :class:`neuromech.runner.SimResult` and use the right leg's (or the given
 leg's) recorded states and outputs; gait cycles run from one ankle-machine heel strike (entry
 into ankle state 1) to the next.  Percentages are of the gait cycle.
 """

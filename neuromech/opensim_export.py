@@ -388,7 +388,7 @@ TAU_COLUMNS = tuple(f"tau_{j}_{leg}" for leg in ("r", "l") for j in ("hip", "kne
 
 
 def every_step(res) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Re-run a :class:`~neuromech.simulate.SimResult` at the integrator's step: from each
+    """Re-run a :class:`~neuromech.runner.SimResult` at the integrator's step: from each
     recorded state, ``substeps`` calls of the compiled step (the same code the chunks fold).
     Returns time, states and outputs at every step."""
     from neuromech.walker import load_walker
@@ -448,7 +448,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--every-step", action="store_true",
                     help="write every integrator step (default: the recorded samples, every 5 ms)")
     args = ap.parse_args(argv)
-    from neuromech.simulate import load_params, simulate
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
 
     try:
         src = participant_file(int(args.participant)) if args.participant.isdigit() else Path(args.participant)

@@ -1,6 +1,6 @@
 """How a run ends, checked against every state and output: status, cause and the sample.
 
-:class:`Status` is the outcome of :func:`neuromech.simulate.simulate`:
+:class:`Status` is the outcome of :func:`neuromech.runner.simulate`:
 
 * ``completed``: the run reached its duration with every recorded state and output finite
   and physical (see below);
@@ -267,7 +267,7 @@ def check_initial_state(x: np.ndarray, p: np.ndarray, cfg, equilibrium: bool = T
 
     Checks the shape, that every entry is finite, every fibre length inside the model's
     range and shorter than its muscle-tendon unit, every activation in [0, 1], and (with
-    ``equilibrium``, for states built by :func:`neuromech.simulate.initial_state`) that every
+    ``equilibrium``, for states built by :func:`neuromech.runner.initial_state`) that every
     Hill muscle is in isometric equilibrium, ``|v_ce| <= EQUILIBRIUM_TOL v_max l_opt``.  The
     remaining checks of :class:`SampleChecker` apply to the first sample as well.
     """

@@ -1,7 +1,7 @@
 """One evaluation: parameters -> :class:`Metrics` (pure: no file I/O, no plotting, no clock).
 
-:func:`evaluate` runs :func:`neuromech.simulate.simulate` and measures the run with
-:func:`neuromech.report.summarize` and :func:`neuromech.report.steps` -- the same measures the
+:func:`evaluate` runs :func:`neuromech.runner.simulate` and measures the run with
+:func:`neuromech.metrics.summarize` and :func:`neuromech.metrics.steps` -- the same measures the
 command line reports, not a re-implementation.  Everything heavy is loaded once per process
 and then reused: the compiled walker (``load_walker`` is memoised), the compiled body
 (``load_body`` is memoised) and the parsed reference data (``load_reference`` is memoised);
@@ -24,7 +24,7 @@ import numpy as np
 
 #: every status a :class:`Metrics` may carry (the first five are the simulator's)
 STATUSES: tuple[str, ...] = ("completed", "fell", "blew_up", "infeasible_start", "timed_out", "error", "crashed")
-#: metabolic models of the summary (``neuromech.report.MET_MODELS``), eq. 13 is the first
+#: metabolic models of the summary (``neuromech.metrics.MET_MODELS``), eq. 13 is the first
 MET_MODELS: tuple[str, ...] = ("krishnaswamy2011", "umberger2003", "bhargava2004")
 JOINTS: tuple[str, ...] = ("ankle", "knee", "hip")
 
@@ -78,19 +78,19 @@ def _num(v) -> float | None:
 
 
 def metrics_from_result(res, duration: float) -> Metrics:
-    """:class:`Metrics` of a finished :class:`neuromech.simulate.SimResult`."""
-    from neuromech import report
+    """:class:`Metrics` of a finished :class:`neuromech.runner.SimResult`."""
+    from neuromech import metrics
 
     status = str(getattr(res, "status", "fell" if res.fell else "completed"))
     if status == "infeasible_start":
         return Metrics.failed(status, str(res.cause), duration)
-    s = report.summarize(res)
+    s = metrics.summarize(res)
     r_all = s.get("R") or {}
     r = {j: _num(r_all.get(f"angle_{j}")) for j in JOINTS}
     r_mean = float(np.mean(list(r.values()))) if all(v is not None for v in r.values()) else None
     cot = {m: _num((s.get("cot_J_per_N_m") or {}).get(m)) for m in MET_MODELS}
     return Metrics(status=str(status), cause=str(res.cause), time_walked=float(res.t_end), duration=float(duration),
-                   distance=_num(s["distance_m"]) or 0.0, steps=int(report.steps(res)), speed=_num(s.get("speed_m_s")),
+                   distance=_num(s["distance_m"]) or 0.0, steps=int(metrics.steps(res)), speed=_num(s.get("speed_m_s")),
                    cot=cot, r=r, r_mean=r_mean, strides=int(s.get("strides_analysed") or 0))
 
 
@@ -101,7 +101,7 @@ def evaluate(p: np.ndarray, duration: float = 20.0, cfg=None, timeout: float | N
     the result is then "timed_out" with what was simulated; machine-dependent, so the search
     leaves it off and relies on the backends' kill timeout for hung runs).  Never raises for a
     bad parameter set: a failure is an "error" status."""
-    from neuromech.simulate import simulate
+    from neuromech.runner import simulate
 
     try:
         kw = {} if timeout is None else {"timeout": timeout}

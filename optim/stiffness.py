@@ -165,7 +165,7 @@ class UnitCycle:
 
     ``length_change`` [m] and ``force`` [N] hold ``n >= 4`` samples equally spaced in time
     over ``duration`` [s], the last being the first again (periodic, as
-    :func:`neuromech.analysis.cycle_mean_sd` returns them).  ``k_given`` [N/m] is the unit's
+    :func:`neuromech.gait.cycle_mean_sd` returns them).  ``k_given`` [N/m] is the unit's
     stiffness in the simulation (the NSGA-II value), ``f_max`` [N], ``l_opt`` [m] and
     ``v_max`` [l_opt/s] its fibre's Hill parameters.
     """
@@ -505,7 +505,7 @@ def markdown(rows: Sequence[UnitResult]) -> str:
 # ----------------------------------------------------------------------------- extraction
 
 
-#: Gait events as in the reports (:mod:`neuromech.report`): a foot is loaded above this
+#: Gait events as in the reports (:mod:`neuromech.metrics`): a foot is loaded above this
 #: fraction of body weight, and an unloading shorter than ``MIN_SWING`` s is a bounce.
 EVENT_LOAD_BW, MIN_SWING = 0.05, 0.15
 
@@ -518,15 +518,15 @@ def _body(P: Mapping[str, float]) -> tuple[float, float]:
 
 def cycles_from_simulation(res, *, leg: str = "r", n: int = 101, threshold: float | None = None,
                            min_swing: float = MIN_SWING, units: Sequence[str] = CLUTCH_UNITS) -> dict[str, UnitCycle]:
-    """Mean-cycle data of the clutch units of one leg from a :class:`neuromech.simulate.SimResult`.
+    """Mean-cycle data of the clutch units of one leg from a :class:`neuromech.runner.SimResult`.
 
-    Strides are cut at the leg's heel strikes (:func:`neuromech.analysis.detect_events` on
+    Strides are cut at the leg's heel strikes (:func:`neuromech.gait.detect_events` on
     ``grf_heel_y_<leg>``/``grf_ball_y_<leg>``; ``threshold`` N, default :data:`EVENT_LOAD_BW`
     body weights; unloadings shorter than ``min_swing`` s merged), on the record up to its
     first non-finite sample; every complete stride is used, however few (one is enough).  The
     unit length change is :func:`neuromech.mtu.length_change` of the recorded joint angles,
     the force the recorded ``force_<unit>_<leg>``; both are averaged over strides on ``n``
-    points (:func:`neuromech.analysis.cycle_mean_sd`), the duration is the mean stride time.
+    points (:func:`neuromech.gait.cycle_mean_sd`), the duration is the mean stride time.
 
     An unsteady walk does not close its mean cycle exactly: the length change's end mismatch
     is removed by subtracting a linear ramp, the force's by giving both ends their mean (a
@@ -539,7 +539,7 @@ def cycles_from_simulation(res, *, leg: str = "r", n: int = 101, threshold: floa
     Raises ``ValueError`` if there is no complete stride.
     """
     from neuromech import mtu
-    from neuromech.analysis import cycle_mean_sd, detect_events
+    from neuromech.gait import cycle_mean_sd, detect_events
     from neuromech.params import PARAM_NAMES
 
     if leg not in ("r", "l"):
@@ -664,7 +664,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from pathlib import Path
 
     from eom.participant import body_params, load_participant, participant_file
-    from neuromech.simulate import load_params, simulate
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
 
     try:
         src = args.participant

@@ -5,7 +5,7 @@ A participant's results live in ``<results>/<participant>/`` as :mod:`optim.resu
 them: ``optimum.json`` (the parameters of the paper's optimum), ``front.csv``, ``archive.csv``
 (every band walker, for Fig. 3) and ``run.json``.  :class:`Study` reads them and re-simulates
 each optimum once (default 20 s, the paper's and the optimiser's duration), caching the record
-and its :func:`neuromech.report.summarize` for every script of the same run.
+and its :func:`neuromech.metrics.summarize` for every script of the same run.
 
 Every number a table shows comes from those files or from that re-simulation: a participant
 whose results are missing or unreadable, or whose optimum does not walk the whole duration
@@ -73,8 +73,8 @@ class Entry:
     file_notes: dict[str, str] = field(default_factory=dict)   #: file -> why it could not be used
     optimum_values: dict[str, float] | None = None              #: optimum.json as stored
     params: np.ndarray | None = None        #: the full parameter vector simulated
-    res: object | None = None               #: neuromech.simulate.SimResult
-    summary: dict | None = None             #: neuromech.report.summarize(res)
+    res: object | None = None               #: neuromech.runner.SimResult
+    summary: dict | None = None             #: neuromech.metrics.summarize(res)
     sim_wall_s: float = 0.0
 
     @property
@@ -185,7 +185,7 @@ class Study:
                 why = f" (run.json: {e.run['optimum_rule']})"
             e.state, e.reason = "missing", f"{opt} missing{why}"
             return
-        from neuromech.simulate import load_params
+        from neuromech.inputs import load_params
 
         try:
             body = body_vector(e.name)
@@ -213,8 +213,8 @@ class Study:
         return SimConfig(dt=float(dt), substeps=max(1, round(0.005 / float(dt))))
 
     def _simulate(self, e: Entry) -> None:
-        from neuromech.report import summarize
-        from neuromech.simulate import simulate
+        from neuromech.metrics import summarize
+        from neuromech.runner import simulate
 
         t0 = time.perf_counter()
         try:
@@ -453,9 +453,9 @@ def placeholder_png(path: str | Path, title: str, lines: Sequence[str]) -> Path:
 
 
 def analysed_strides(res) -> np.ndarray:
-    """The right heel strikes :func:`neuromech.report.summarize` analyses (the first two skipped
-    when there are at least five), on the samples it uses (:func:`neuromech.report.valid_part`)."""
-    from neuromech.report import gait_events, valid_part
+    """The right heel strikes :func:`neuromech.metrics.summarize` analyses (the first two skipped
+    when there are at least five), on the samples it uses (:func:`neuromech.metrics.valid_part`)."""
+    from neuromech.metrics import gait_events, valid_part
 
     hs = gait_events(valid_part(res))["r"].heel_strike
     return hs[2:] if len(hs) >= 5 else hs
@@ -469,7 +469,7 @@ def cycles(e: Entry, study: Study | None = None) -> tuple[dict | None, str | Non
     if study is not None:
         return study.cached(f"cycles:{e.name}", lambda: cycles(e))
     from neuromech.figures import cycle_data
-    from neuromech.report import valid_part
+    from neuromech.metrics import valid_part
 
     hs = analysed_strides(e.res)
     if len(hs) < 2:

@@ -35,7 +35,7 @@ def table(study: Study):
     return participant_table(
         study, "correlations", TITLE, COLUMNS, values, reference={"paper (model)": paper},
         notes=["Right leg's mean cycle over the analysed strides against Winter 1991 (angles, GRF) and Dorschky "
-               "et al. 2019 P01 (moments); neuromech.report.correlations."])
+               "et al. 2019 P01 (moments); neuromech.metrics.correlations."])
 
 
 def build(study: Study, out: Path) -> list[Path]:

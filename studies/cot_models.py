@@ -32,7 +32,7 @@ def table(study: Study):
         study, "cot_models", TITLE, COLUMNS, values, reference={"human (net)": human, "paper (model)": paper},
         notes=["Net muscle metabolic energy over the analysed strides (no basal rate) / (body weight x distance); "
                "Krishnaswamy integrated every step inside the walker, Umberger and Bhargava from the 5-ms records "
-               "(neuromech.report)."])
+               "(neuromech.metrics)."])
 
 
 def build(study: Study, out: Path) -> list[Path]:

@@ -32,7 +32,8 @@ def table(study: Study):
     paper["eta21"] = "smaller than Neptune's: most muscles isometric (value not recovered)"
     return participant_table(
         study, "efficiency", TITLE, COLUMNS, values, reference={"literature": lit, "paper (model)": paper},
-        notes=["Per gait cycle over the analysed strides (neuromech.report.energetics, analysis.efficiencies); "
+        notes=["Per gait cycle over the analysed strides (neuromech.metrics.energetics, "
+               "neuromech.measures.efficiencies); "
                "E_met = Umberger 2003 metabolic energy ('the same metabolic cost as Umberger et al.'); COM work "
                "from the total GRF times the COM velocity; joint work summed over the six joints; W+_CE the "
                "positive work of every contractile element."])

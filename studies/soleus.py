@@ -30,7 +30,7 @@ def table(study: Study):
         study, "soleus", TITLE, COLUMNS, values, reference={"paper (model)": paper},
         notes=["Right leg, samples in the ankle state machine's stance states; each term normalised as in the "
                "paper (force by F_max, velocity by v_max, length by l_opt) times its gain; share = integral of "
-               "|term| over stance / sum over the three terms (our measure; neuromech.analysis."
+               "|term| over stance / sum over the three terms (our measure; neuromech.measures."
                "feedback_contributions).",
                "Human reference: Klint et al. found force feedback dominant in late stance (no number)."])
 

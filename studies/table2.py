@@ -49,7 +49,7 @@ def table(study: Study):
              "cot": "within 1 SD of the human COT (values not recovered)"}
     return participant_table(
         study, "table2_gait", TITLE, COLUMNS, values, reference={"human": human, "paper (model)": paper},
-        notes=["Model values from neuromech.report.summarize of the re-simulated optimum: right-leg strides "
+        notes=["Model values from neuromech.metrics.summarize of the re-simulated optimum: right-leg strides "
                "(the first two skipped when there are five or more); COT = net muscle metabolic energy "
                "(Krishnaswamy et al. 2011, eq. 13; no basal rate) / (body weight x distance).",
                "Human speed: each participant's comfortable treadmill speed (WBDS); the participants' own step "

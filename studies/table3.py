@@ -61,7 +61,7 @@ def table(study: Study):
              "FibNeg": "smaller than the literature", "ElaPos": "larger than the literature"}
     return participant_table(
         study, "table3_energetics", TITLE, COLUMNS, values, reference={"paper (model)": paper},
-        notes=["Per gait cycle (mean over the analysed right-leg strides), neuromech.report.energetics. Transfer "
+        notes=["Per gait cycle (mean over the analysed right-leg strides), neuromech.metrics.energetics. Transfer "
                "(eq. 15): net work of each biarticular unit at its proximal joint (+ = distal to proximal), "
                "normalised by M g L (L = hip-joint height standing); [J] = that times M g L.",
                "Recovery: Cavagna's between potential and kinetic energy, and eq. 18 between the potential+kinetic "

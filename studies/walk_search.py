@@ -81,7 +81,7 @@ def _r_mean(res, t_from: float) -> float:
     """Mean R (eq. 14) of the right leg's joint angles over the strides after ``t_from``; 0 if
     there is no complete stride."""
     try:
-        from neuromech.report import correlations, gait_events
+        from neuromech.metrics import correlations, gait_events
 
         hs = gait_events(res)["r"].heel_strike
         hs = hs[hs >= t_from]
@@ -99,7 +99,7 @@ MECH_WEIGHT = {"w": 0.5}  # weight of the mechanism penalty (--mech-weight), per
 
 def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: float = 1.3) -> dict:
     """Simulate one body; returns time, distance, speed, COT and the cost above."""
-    from neuromech.simulate import initial_state, simulate
+    from neuromech.runner import initial_state, simulate
     from neuromech.walker import SimConfig
 
     p = with_values(nominal_params(_body(body)), values)

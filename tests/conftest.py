@@ -7,7 +7,7 @@ import pytest
 def nominal_walk():
     """The nominal parameter set on the 80 kg nominal body, 20 s at the default step."""
     from neuromech.params import nominal_params
-    from neuromech.simulate import simulate
+    from neuromech.runner import simulate
 
     return simulate(nominal_params(), 20.0)
 
@@ -17,6 +17,6 @@ def p01_walk():
     """The nominal parameter set on participant 1's body, 20 s at the default step."""
     from eom.participant import body_params, load_participant, participant_file
     from neuromech.params import nominal_params
-    from neuromech.simulate import simulate
+    from neuromech.runner import simulate
 
     return simulate(nominal_params(body_params(load_participant(participant_file(1)))), 20.0)

@@ -1,4 +1,5 @@
-"""Tests of neuromech.analysis (gait post-processing) and neuromech.reference_data."""
+"""Tests of neuromech.gait (gait signal processing), neuromech.measures (the paper's measures) and
+neuromech.reference_data."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from neuromech import analysis as an
+from neuromech import gait, measures
 from neuromech.reference_data import DATASETS, load_reference
 
 DT = 0.001
@@ -41,8 +42,8 @@ def test_detect_events_two_legs_known_times():
     T = 1.1
     right = 0.1 + T * np.arange(4)                # contacts start at 0.1, 1.2, 2.3 (3.4 is the end)
     left = right - 0.55                           # left contact already under way at t = 0
-    ev_r = an.detect_events(t, _leg_force(t, right, HEEL_KNOTS), _leg_force(t, right, BALL_KNOTS), THR)
-    ev_l = an.detect_events(t, _leg_force(t, left, HEEL_KNOTS), _leg_force(t, left, BALL_KNOTS), THR)
+    ev_r = gait.detect_events(t, _leg_force(t, right, HEEL_KNOTS), _leg_force(t, right, BALL_KNOTS), THR)
+    ev_l = gait.detect_events(t, _leg_force(t, left, HEEL_KNOTS), _leg_force(t, left, BALL_KNOTS), THR)
 
     np.testing.assert_allclose(ev_r.heel_strike, right[:3] + HS_OFF, atol=1e-9)
     np.testing.assert_allclose(ev_r.foot_flat, right[:3] + FF_OFF, atol=1e-9)
@@ -63,17 +64,17 @@ def test_detect_events_flat_landing_and_no_flat():
     t = _grid(1.0)
     # both points land together: the total (2 x each) crosses 50 N first, both loaded later
     both = np.interp(t, [0.2, 0.3, 0.6, 0.7], [0, 500, 500, 0])
-    ev = an.detect_events(t, both, both, 50.0)
+    ev = gait.detect_events(t, both, both, 50.0)
     np.testing.assert_allclose(ev.heel_strike, [0.2 + 0.1 * 25 / 500], atol=1e-9)
     np.testing.assert_allclose(ev.foot_flat, [0.2 + 0.1 * 50 / 500], atol=1e-9)
     np.testing.assert_allclose(ev.toe_off, [0.6 + 0.1 * (500 - 25) / 500], atol=1e-9)
     # heel only (ball never loaded): no foot-flat
-    ev = an.detect_events(t, both, np.zeros_like(t), 50.0)
+    ev = gait.detect_events(t, both, np.zeros_like(t), 50.0)
     assert ev.heel_strike.size == 1 and np.isnan(ev.foot_flat[0])
     # a heel-only contact followed by a flat one: the later foot-flat is not borrowed
     heel = both + np.interp(t, [0.8, 0.85, 0.95, 0.99], [0, 400, 400, 0])
     ball = np.interp(t, [0.86, 0.9, 0.93, 0.97], [0, 400, 400, 0])
-    ev = an.detect_events(t, heel, ball, 50.0)
+    ev = gait.detect_events(t, heel, ball, 50.0)
     assert ev.heel_strike.size == 2 and np.isnan(ev.foot_flat[0])
     np.testing.assert_allclose(ev.foot_flat[1], 0.86 + 0.04 * 50 / 400, atol=1e-9)
 
@@ -87,11 +88,11 @@ def test_segment_and_normalize_cycles():
     amp = np.interp(t, hs, [1.0, 2.0, 3.0, 3.0])  # amplitude ramps between strides
     phase = np.interp(t, hs, [0.0, 1.0, 2.0, 3.0])
     x = np.sin(2 * np.pi * phase)
-    segs = an.segment_strides(t, x, hs)
+    segs = gait.segment_strides(t, x, hs)
     assert len(segs) == 3
     assert segs[0][0][0] >= 0.3 and segs[0][0][-1] <= 1.4
 
-    cyc = an.normalize_cycle(t, x, 0.3, 1.4)
+    cyc = gait.normalize_cycle(t, x, 0.3, 1.4)
     assert cyc.shape == (101,)
     np.testing.assert_allclose(cyc, np.sin(2 * np.pi * np.linspace(0, 1, 101)), atol=1e-5)
 
@@ -101,7 +102,7 @@ def test_segment_and_normalize_cycles():
     for k in range(3):
         m = (t >= hs[k]) & (t <= hs[k + 1])
         y[m] = amp_c[k] * np.sin(2 * np.pi * (phase[m] - k))
-    st = an.cycle_mean_sd(t, np.column_stack([y, amp]), hs)
+    st = gait.cycle_mean_sd(t, np.column_stack([y, amp]), hs)
     assert st.cycles.shape == (3, 101, 2)
     s = np.sin(2 * np.pi * st.pct / 100)
     np.testing.assert_allclose(st.mean[:, 0], amp_c.mean() * s, atol=1e-4)
@@ -122,23 +123,23 @@ def _shape(p):
 def test_max_cross_correlation_shifted_copy_is_one():
     ref = _shape(PCT)
     model = _shape(PCT - 7.0)  # model pattern 7 % later than the reference
-    r, lag = an.max_cross_correlation(model, ref, max_lag_pct=10, return_lag=True)
+    r, lag = gait.max_cross_correlation(model, ref, max_lag_pct=10, return_lag=True)
     assert r == pytest.approx(1.0, abs=1e-12)
     assert lag == pytest.approx(7.0)
     # outside the lag window the shift cannot be recovered
-    assert an.max_cross_correlation(model, ref, max_lag_pct=3) < 0.99
+    assert gait.max_cross_correlation(model, ref, max_lag_pct=3) < 0.99
 
 
 def test_max_cross_correlation_negative_copy():
     x = _shape(PCT)
-    assert an.max_cross_correlation(-x, x, max_lag_pct=0) == pytest.approx(-1.0, abs=1e-12)
+    assert gait.max_cross_correlation(-x, x, max_lag_pct=0) == pytest.approx(-1.0, abs=1e-12)
     # over all cyclic lags: analytic correlation of -x with x shifted by s (fraction of the
     # cycle) for harmonic amplitudes 1, 0.6, 0.3 is -(cos 2πs + .36 cos 4πs + .09 cos 6πs)/1.45
     s = np.arange(100) / 100.0
     w = 2 * np.pi * s
     expected = np.max(-(np.cos(w) + 0.36 * np.cos(2 * w) + 0.09 * np.cos(3 * w)) / 1.45)
     assert expected == pytest.approx(0.73 / 1.45)  # at half a cycle
-    got = an.max_cross_correlation(-x, x, max_lag_pct=None)
+    got = gait.max_cross_correlation(-x, x, max_lag_pct=None)
     assert got == pytest.approx(expected, abs=1e-12)
     assert got < 0.9
 
@@ -147,9 +148,9 @@ def test_max_cross_correlation_noise_below_one():
     rng = np.random.default_rng(0)
     x = _shape(PCT)
     noisy = x + 0.2 * rng.standard_normal(x.size)
-    r = an.max_cross_correlation(noisy, x)
+    r = gait.max_cross_correlation(noisy, x)
     assert 0.8 < r < 0.999
-    assert np.isnan(an.max_cross_correlation(np.ones(101), x))
+    assert np.isnan(gait.max_cross_correlation(np.ones(101), x))
 
 
 def _fourier_resample(x, n_out):
@@ -173,18 +174,18 @@ def test_winter_against_itself_on_other_grid(quantity):
     np.testing.assert_allclose(fine[::2], x, atol=1e-9)  # passes through the 2 % samples
     linear = np.interp(np.arange(100.0), w.gait_cycle_pct, x, period=100.0)
     assert np.max(np.abs(fine - linear)) > 1e-3 * np.ptp(x)  # but is not the linear resampling
-    r1 = an.max_cross_correlation(fine, x, model_pct=np.arange(100.0), reference_pct=w.gait_cycle_pct)
-    r2 = an.max_cross_correlation(x, fine, model_pct=w.gait_cycle_pct, reference_pct=np.arange(100.0))
+    r1 = gait.max_cross_correlation(fine, x, model_pct=np.arange(100.0), reference_pct=w.gait_cycle_pct)
+    r2 = gait.max_cross_correlation(x, fine, model_pct=w.gait_cycle_pct, reference_pct=np.arange(100.0))
     # onto the model's 0-100 % grid with the duplicated end point
     fine101 = np.append(fine, fine[0])
-    r3 = an.max_cross_correlation(fine101, x, reference_pct=w.gait_cycle_pct)
+    r3 = gait.max_cross_correlation(fine101, x, reference_pct=w.gait_cycle_pct)
     for r in (r1, r2, r3):
         assert 0.999 < r <= 1.0 + 1e-12
 
 
 def test_cross_correlation_rejects_bad_grid():
     with pytest.raises(ValueError):
-        an.max_cross_correlation(np.arange(5.0), np.arange(5.0), model_pct=[0, 1, 3, 7, 20])
+        gait.max_cross_correlation(np.arange(5.0), np.arange(5.0), model_pct=[0, 1, 3, 7, 20])
 
 
 # ----------------------------------------------------------------------------- gait summary
@@ -196,7 +197,7 @@ def test_gait_summary_synthetic():
     x = 5.0 + v * t + 0.02 * np.sin(2 * np.pi * t / (T / 2))  # bob at step frequency
     hs_r = 0.2 + T * np.arange(10)
     hs_l = hs_r + T / 2
-    gs = an.gait_summary(t, x, hs_r, hs_l)
+    gs = gait.gait_summary(t, x, hs_r, hs_l)
     assert gs.speed == pytest.approx(v, rel=1e-9)
     assert gs.stride_time == pytest.approx(T)
     assert gs.stride_time_sd == pytest.approx(0.0, abs=1e-9)
@@ -216,58 +217,48 @@ def test_energy_transfer_constant_power():
     t = _grid(3.5)
     M, g, L, P, T = 70.0, 9.81, 0.9, 5.0, 1.1
     hs = 0.1 + T * np.arange(3)
-    res = an.energy_transfer(t, {"khp": np.full_like(t, P), "akp": np.full_like(t, -2 * P)},
+    res = measures.energy_transfer(t, {"khp": np.full_like(t, P), "akp": np.full_like(t, -2 * P)},
                              M * g, L, hs)
     assert res.normalized["khp"] == pytest.approx(P * T / (M * g * L), rel=1e-12)
     assert res.normalized["akp"] == pytest.approx(-2 * P * T / (M * g * L), rel=1e-12)
     assert res.work_J["khp"] == pytest.approx(P * T, rel=1e-12)
     assert res.per_cycle["khp"].shape == (2,)
     # explicit (start, end) pairs, a cycle not aligned with the samples
-    res = an.energy_transfer(t, {"u": np.full_like(t, P)}, M * g, L, [[0.1234, 0.1234 + T]])
+    res = measures.energy_transfer(t, {"u": np.full_like(t, P)}, M * g, L, [[0.1234, 0.1234 + T]])
     assert res.normalized["u"] == pytest.approx(P * T / (M * g * L), rel=1e-12)
 
 
-def test_cycle_work_and_fibre_measures_sinusoid():
+def test_cycle_work_sinusoid():
     t = _grid(3.5)
-    T, A, M, g, L = 1.1, 40.0, 70.0, 9.81, 0.9
+    T, A = 1.1, 40.0
     hs = 0.1 + T * np.arange(3)
     ph = 2 * np.pi * (t - hs[0]) / T
     p_sol = A * np.sin(ph)                          # zero net work
     p_hip = 10.0 + A * np.sin(ph)                   # net 10 W
-    pos, neg, net = an.cycle_work(t, p_sol, hs)
+    pos, neg, net = gait.cycle_work(t, p_sol, hs)
     assert pos == pytest.approx(A * T / np.pi, rel=1e-5)
     assert neg == pytest.approx(-A * T / np.pi, rel=1e-5)
     assert net == pytest.approx(0.0, abs=1e-9)
-
-    fw = an.fibre_work_measures(t, {"sol": p_sol, "hfl": p_hip}, {"tendon": 0.5 * p_sol}, M * g, L, hs)
     # positive part of 10 + A sin(ph): A sin > -10 on an arc; integrate on a fine grid
     s = np.linspace(0, 2 * np.pi, 2_000_001)
     pos_hip = np.trapezoid(np.clip(10.0 + A * np.sin(s), 0, None), s) * T / (2 * np.pi)
-    assert fw.FibPos_J == pytest.approx(A * T / np.pi + pos_hip, rel=1e-5)
-    assert fw.FibNet_J == pytest.approx(10.0 * T, rel=1e-6)
-    assert fw.FibNeg_J == pytest.approx(fw.FibNet_J - fw.FibPos_J, rel=1e-9)
-    assert fw.ElaPos_J == pytest.approx(0.5 * A * T / np.pi, rel=1e-5)
-    assert fw.FibPos == pytest.approx(fw.FibPos_J / (M * g * L))
-    assert fw.ElaPos == pytest.approx(fw.ElaPos_J / (M * g * L))
-
-
-def test_cost_of_transport_constant_power():
-    t = np.linspace(0.0, 10.0, 10_001)
-    P, M, d, g = 300.0, 70.0, 13.0, 9.81
-    cot = an.cost_of_transport(t, np.full_like(t, P), M, d)
-    assert cot == pytest.approx(P * 10.0 / (M * g * d), rel=1e-12)
-    assert an.cost_of_transport(t, np.full_like(t, P), M, d, g=10.0) == pytest.approx(P * 10 / (M * 10 * d))
+    pos, neg, net = gait.cycle_work(t, p_hip, hs)
+    assert pos == pytest.approx(pos_hip, rel=1e-5)
+    assert net == pytest.approx(10.0 * T, rel=1e-6)
+    parts = gait.cycle_integrals(t, p_hip, hs)      # one (W+, W-) row per cycle
+    assert parts.shape == (2, 2)
+    np.testing.assert_allclose(parts.mean(axis=0), [pos, neg], rtol=1e-12)
 
 
 def test_efficiencies():
-    e = an.efficiencies(1000.0, joint_work_pos=120.0, joint_work_neg=-80.0, ce_work_pos=50.0,
+    e = measures.efficiencies(1000.0, joint_work_pos=120.0, joint_work_neg=-80.0, ce_work_pos=50.0,
                         com_work_pos=30.0, com_work_neg=-25.0)
     assert e["eta19"] == pytest.approx(0.03)
     assert e["eta19_pos_neg"] == pytest.approx(0.055)
     assert e["eta_joint_pos"] == pytest.approx(0.12)
     assert e["eta20"] == pytest.approx(0.20)
     assert e["eta21"] == pytest.approx(0.05)
-    assert set(an.efficiencies(10.0, ce_work_pos=1.0)) == {"eta21"}
+    assert set(measures.efficiencies(10.0, ce_work_pos=1.0)) == {"eta21"}
 
 
 def test_feedback_contributions():
@@ -276,7 +267,7 @@ def test_feedback_contributions():
     f = np.where(stance, 0.6, 5.0)      # large swing values must be ignored
     v = np.where(stance, -0.3, 0.0)     # sign does not matter
     ln = np.where(stance, 0.1, 0.0)
-    c = an.feedback_contributions(f, v, ln, t=t, stance=stance)
+    c = measures.feedback_contributions(f, v, ln, t=t, stance=stance)
     assert c["force"] == pytest.approx(0.6)
     assert c["velocity"] == pytest.approx(0.3)
     assert c["length"] == pytest.approx(0.1)
@@ -292,10 +283,10 @@ def test_percent_recovery_pendulum_and_in_phase():
     A = 30.0
     e_p = 700.0 + A * np.cos(ph)
     e_k = 50.0 + A * (1.0 - np.cos(ph))       # exactly out of phase, equal amplitude
-    assert an.percent_recovery(e_p, e_k) == pytest.approx(100.0, abs=1e-9)
-    assert an.percent_recovery(e_p, 50.0 + 0.5 * A * np.cos(ph)) == pytest.approx(0.0, abs=1e-9)
+    assert measures.percent_recovery(e_p, e_k) == pytest.approx(100.0, abs=1e-9)
+    assert measures.percent_recovery(e_p, 50.0 + 0.5 * A * np.cos(ph)) == pytest.approx(0.0, abs=1e-9)
     # partial: E_k amplitude A/2 out of phase -> W_p = 2A, W_k = A, W_tot = A -> 2/3
-    assert an.percent_recovery(e_p, 50.0 - 0.5 * A * np.cos(ph)) == pytest.approx(200.0 / 3.0, rel=1e-9)
+    assert measures.percent_recovery(e_p, 50.0 - 0.5 * A * np.cos(ph)) == pytest.approx(200.0 / 3.0, rel=1e-9)
 
 
 def test_percent_recovery_with_elastic():
@@ -303,12 +294,12 @@ def test_percent_recovery_with_elastic():
     e_p, e_k = np.cos(ph), -np.cos(ph)      # constant potential + kinetic
     e_el = 1.0 + np.cos(ph)
     # eq. (18): curves E_p + E_k (flat) and E_el -> nothing recovered
-    assert an.percent_recovery(e_p, e_k, e_el) == pytest.approx(0.0, abs=1e-9)
+    assert measures.percent_recovery(e_p, e_k, e_el) == pytest.approx(0.0, abs=1e-9)
     # three separate components: W_p = W_k = W_el = 2, W_tot = 2 -> 4/6
-    assert an.percent_recovery(e_p, e_k, e_el, mode="separate") == pytest.approx(400.0 / 6.0)
+    assert measures.percent_recovery(e_p, e_k, e_el, mode="separate") == pytest.approx(400.0 / 6.0)
     # elastic energy exactly mirroring potential + kinetic -> 100 %
     e_pk = 2.0 * np.cos(ph)
-    assert an.percent_recovery(e_pk, np.zeros_like(ph), 3.0 - e_pk) == pytest.approx(100.0, abs=1e-9)
+    assert measures.percent_recovery(e_pk, np.zeros_like(ph), 3.0 - e_pk) == pytest.approx(100.0, abs=1e-9)
 
 
 def test_whole_body_energies_koenig():
@@ -321,7 +312,7 @@ def test_whole_body_energies_koenig():
     om = rng.normal(size=(n, s))
     k = np.array([1000.0, 20.0])
     d = rng.normal(scale=0.05, size=(n, 2))
-    e = an.whole_body_energies(m, pos, vel, om, radius_of_gyration=rg, spring_stiffness=k,
+    e = measures.whole_body_energies(m, pos, vel, om, radius_of_gyration=rg, spring_stiffness=k,
                                spring_deflection=d)
     expect_k = 0.5 * np.einsum("i,nij->n", m, vel**2) + 0.5 * np.einsum("i,ni->n", m * rg**2, om**2)
     np.testing.assert_allclose(e.kinetic, expect_k, rtol=1e-12)
@@ -331,10 +322,10 @@ def test_whole_body_energies_koenig():
     np.testing.assert_allclose(e.total, e.potential + e.kinetic + e.elastic)
     np.testing.assert_allclose(e.com_speed, np.linalg.norm(np.einsum("i,nij->nj", m, vel) / m.sum(), axis=1))
     # inertia instead of radius of gyration gives the same result
-    e2 = an.whole_body_energies(m, pos, vel, om, inertia=m * rg**2)
+    e2 = measures.whole_body_energies(m, pos, vel, om, inertia=m * rg**2)
     np.testing.assert_allclose(e2.kinetic, e.kinetic)
     with pytest.raises(ValueError):
-        an.whole_body_energies(m, pos, vel, om)
+        measures.whole_body_energies(m, pos, vel, om)
 
 
 def test_whole_body_energies_differentiates_positions():
@@ -344,7 +335,7 @@ def test_whole_body_energies_differentiates_positions():
     pos[:, 0, 0] = 1.5 * t            # 1.5 m/s
     pos[:, 1, 0] = 1.5 * t
     pos[:, :, 1] = 1.0
-    e = an.whole_body_energies(m, pos, None, np.zeros((t.size, 2)), inertia=[0.1, 0.1], t=t)
+    e = measures.whole_body_energies(m, pos, None, np.zeros((t.size, 2)), inertia=[0.1, 0.1], t=t)
     np.testing.assert_allclose(e.kinetic, 0.5 * 5.0 * 1.5**2)
     np.testing.assert_allclose(e.kinetic_relative, 0.0, atol=1e-20)
     np.testing.assert_allclose(e.potential, 5.0 * 9.81 * 1.0)
@@ -394,7 +385,7 @@ def test_dorschky_reference_signs():
     # the two data sets agree in shape (different people and labs)
     w = load_reference("winter")
     for q in ("hip_flexion_deg", "knee_flexion_deg", "grf_vertical_bw"):
-        r = an.max_cross_correlation(d.mean[q], w.mean[q], model_pct=d.gait_cycle_pct,
+        r = gait.max_cross_correlation(d.mean[q], w.mean[q], model_pct=d.gait_cycle_pct,
                                      reference_pct=w.gait_cycle_pct)
         assert r > 0.95
 
@@ -420,8 +411,8 @@ def test_detect_events_min_swing_merges_bounces_into_one_contact():
     t = np.arange(0.0, 2.0, 0.001)
     load = ((t > 0.2) & (t < 0.8)) | ((t > 0.82) & (t < 0.9)) | (t > 1.4)  # a 20 ms bounce at 0.8 s
     fy = 500.0 * load.astype(float)
-    raw = an.detect_events(t, fy, fy, 10.0)
-    merged = an.detect_events(t, fy, fy, 10.0, min_swing=0.1)
+    raw = gait.detect_events(t, fy, fy, 10.0)
+    merged = gait.detect_events(t, fy, fy, 10.0, min_swing=0.1)
     assert len(raw.heel_strike) == 3 and len(raw.toe_off) == 2
     np.testing.assert_allclose(merged.heel_strike, [0.2, 1.4], atol=2e-3)
     np.testing.assert_allclose(merged.toe_off, [0.9], atol=2e-3)

@@ -11,7 +11,8 @@ from neuromech import animate
 @pytest.fixture(scope="module")
 def short_run():
     from eom.participant import body_params, load_participant, participant_file
-    from neuromech.simulate import load_params, simulate
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
 
     return simulate(load_params(None, body_params(load_participant(participant_file(1)))), 0.4)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from neuromech import analysis, figures
+from neuromech import figures, gait
 
 
 def _png_ok(path, min_px=(300, 500)):
@@ -16,7 +16,7 @@ def _png_ok(path, min_px=(300, 500)):
     assert np.ptp(img[..., :3]) > 0.5          # not blank
 
 
-def _synthetic_cycles(k: int = 4) -> dict[str, analysis.CycleStats]:
+def _synthetic_cycles(k: int = 4) -> dict[str, gait.CycleStats]:
     """k strides of each figure quantity: the human mean (angles, torques, GRF) plus noise, and
     sine-shaped energies."""
     rng = np.random.default_rng(1)
@@ -26,10 +26,10 @@ def _synthetic_cycles(k: int = 4) -> dict[str, analysis.CycleStats]:
         pr, mr, _ = figures.reference_curve(key)
         base = np.interp(pct, pr, mr)
         cyc = base + rng.normal(0, 0.05 * np.ptp(base), (k, pct.size))
-        out[key] = analysis.CycleStats(pct, cyc.mean(0), cyc.std(0, ddof=1), cyc)
+        out[key] = gait.CycleStats(pct, cyc.mean(0), cyc.std(0, ddof=1), cyc)
     for key, amp, off in (("E_potential", 20, 700), ("E_kinetic", 15, 60), ("E_elastic", 8, 10)):
         cyc = off + amp * np.sin(2 * np.pi * (pct / 50.0 + rng.uniform(0, 0.1, (k, 1))))
-        out[key] = analysis.CycleStats(pct, cyc.mean(0), cyc.std(0, ddof=1), cyc)
+        out[key] = gait.CycleStats(pct, cyc.mean(0), cyc.std(0, ddof=1), cyc)
     return out
 
 
@@ -38,7 +38,7 @@ def test_correlation_of_the_human_curve_is_one():
     for key in figures.REFERENCE:
         pr, mr, _ = figures.reference_curve(key)
         base = np.interp(pct, pr, mr)
-        st = analysis.CycleStats(pct, base, np.zeros_like(base), base[None])
+        st = gait.CycleStats(pct, base, np.zeros_like(base), base[None])
         assert figures.correlation(key, st) == pytest.approx(1.0, abs=2e-3)
 
 
@@ -61,8 +61,9 @@ def test_figures_from_synthetic_cycles(tmp_path):
 
 def test_figures_from_a_short_simulation(tmp_path):
     from eom.participant import body_params, load_participant, participant_file
-    from neuromech.report import gait_events
-    from neuromech.simulate import load_params, simulate
+    from neuromech.inputs import load_params
+    from neuromech.metrics import gait_events
+    from neuromech.runner import simulate
 
     res = simulate(load_params(None, body_params(load_participant(participant_file(1)))), 1.5)
     hs = gait_events(res)["r"].heel_strike
@@ -77,7 +78,7 @@ def test_figures_from_a_short_simulation(tmp_path):
         figures.cycle_data(res, np.array([0.3]))
     # the panels' R are the report's (eq. 14 on the same strides); the torques differ only by
     # Dorschky's rounding of the N m/kg columns (the report uses the N m ones)
-    from neuromech.report import correlations
+    from neuromech.metrics import correlations
 
     rep = correlations(res, strides)
     for key in ("angle_hip", "angle_knee", "angle_ankle", "torque_hip", "torque_knee", "torque_ankle", "grf_x",

@@ -15,10 +15,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import neuromech.simulate as sim
+import neuromech.runner as sim
+import neuromech.simulate as cli
+from neuromech.metrics import summarize
 from neuromech.outcome import STATUSES, SampleChecker
 from neuromech.params import ALL_PARAMS, PARAM_NAMES, nominal_params
-from neuromech.report import summarize
 from neuromech.walker import SimConfig, load_walker
 
 CFG = SimConfig()
@@ -104,7 +105,7 @@ not_a_number = st.one_of(st.text(max_size=8), st.none(), st.booleans(), st.lists
 
 
 def _usage_error(argv: list[str], out: Path, *words: str, capsys) -> None:
-    rc = sim.main(argv + ["--out", str(out)])
+    rc = cli.main(argv + ["--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1, err
     for w in words:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from neuromech.params import ALL_PARAMS, nominal_params
-from neuromech.simulate import Status, simulate
+from neuromech.runner import Status, simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import fuzz_simulate as fuzz  # noqa: E402  (the benchmark script; its worker process imports it by name)

@@ -10,7 +10,7 @@ import pytest
 
 from neuromech import mechanisms
 from neuromech.params import nominal_params
-from neuromech.simulate import simulate
+from neuromech.runner import simulate
 from neuromech.walker import SimConfig
 
 BAND = (1.2, 1.35)
@@ -92,7 +92,7 @@ def test_participant_1_walker_walks_20_s_in_the_band_at_both_steps(dt):
     from pathlib import Path
 
     from eom.participant import body_params, load_participant, participant_file
-    from neuromech.simulate import load_params
+    from neuromech.inputs import load_params
 
     path = Path(__file__).resolve().parent.parent / "results" / "p01" / "walker.json"
     p = load_params(path, body_params(load_participant(participant_file(1))))

@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-import neuromech.report as report
+import neuromech.runner as runner
 import neuromech.simulate as sim
+import neuromech.writers as writers
 from eom.params import BODY_PARAM_NAMES, FieldTypeError, body_param_vector, nominal_body_params
 from eom.participant import Participant
 from neuromech.outcome import check_config
@@ -170,7 +171,7 @@ def test_a_failed_run_leaves_the_previous_complete_run_and_no_temporary_files(tm
     def broken(res):
         raise RuntimeError("summary failed")
 
-    monkeypatch.setattr(report, "summarize", broken)
+    monkeypatch.setattr(writers, "summarize", broken)
     with pytest.raises(RuntimeError):
         sim.main(["--duration", "0.03", "--out", str(out)])
     assert _files(out) == first
@@ -187,9 +188,9 @@ def test_a_failed_run_leaves_the_previous_complete_run_and_no_temporary_files(tm
 
 def test_outputs_into_the_current_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    res = sim.simulate(nominal_params(), 0.02)
-    report.write_outputs(res, ".")
-    report.write_outputs(res, ".")
+    res = runner.simulate(nominal_params(), 0.02)
+    writers.write_outputs(res, ".")
+    writers.write_outputs(res, ".")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json", "timeseries.csv"]
 
 
@@ -208,12 +209,12 @@ def test_outputs_in_a_folder_with_other_files_replace_only_the_run(tmp_path):
     folder.mkdir()
     (folder / "notes.txt").write_text("mine")
     (folder / "run.png").write_bytes(b"old")
-    res = sim.simulate(nominal_params(), 0.02)
-    report.write_outputs(res, folder)
+    res = runner.simulate(nominal_params(), 0.02)
+    writers.write_outputs(res, folder)
     assert (folder / "notes.txt").read_text() == "mine"
     assert set(p.name for p in folder.iterdir()) == {"notes.txt", "timeseries.csv", "summary.json"}
     with pytest.raises(ValueError, match="not a folder"):
-        report.write_outputs(res, folder / "notes.txt")
+        writers.write_outputs(res, folder / "notes.txt")
 
 
 # --- API validators ----------------------------------------------------------------------------
@@ -300,7 +301,7 @@ def test_sim_config_fields_are_checked_by_name(field, bad):
     with pytest.raises(ValueError, match=field):
         check_config(cfg)
     with pytest.raises(ValueError, match=field):
-        sim.simulate(nominal_params(), 0.01, cfg)
+        runner.simulate(nominal_params(), 0.01, cfg)
 
 
 def test_config_field_checks_work_on_any_object_with_the_fields():

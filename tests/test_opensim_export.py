@@ -58,7 +58,8 @@ def opensim_available():
 @pytest.fixture(scope="module")
 def sim():
     from eom.participant import body_params, load_participant, participant_file
-    from neuromech.simulate import load_params, simulate
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
 
     p = load_params(None, body_params(load_participant(participant_file(1))))
     return simulate(p, 2.0)

@@ -135,14 +135,14 @@ def test_evaluate_is_a_pure_measurement() -> None:
 
 
 def test_metrics_are_the_reports_measures() -> None:
-    from neuromech import report
+    from neuromech import metrics
     from neuromech.params import nominal_params
-    from neuromech.simulate import simulate
+    from neuromech.runner import simulate
     from optim.evaluate import metrics_from_result
 
     res = simulate(nominal_params(), 0.6)
-    s = report.summarize(res)
+    s = metrics.summarize(res)
     m = metrics_from_result(res, 0.6)
     assert m.status == str(res.status) and m.cause == res.cause and m.time_walked == res.t_end
-    assert m.distance == s["distance_m"] and m.speed == s["speed_m_s"] and m.steps == report.steps(res)
+    assert m.distance == s["distance_m"] and m.speed == s["speed_m_s"] and m.steps == metrics.steps(res)
     assert m.cot == {k: s["cot_J_per_N_m"][k] for k in MET_MODELS}

@@ -14,7 +14,7 @@ OPTIMA = sorted((ROOT / "results").glob("*/optimum.json"))
 @pytest.mark.parametrize("path", OPTIMA, ids=[p.parent.name for p in OPTIMA])
 def test_committed_optimum_walks_in_the_band(path: Path) -> None:
     from eom.participant import body_params, load_participant, participant_file
-    from neuromech.simulate import load_params
+    from neuromech.inputs import load_params
     from optim.evaluate import evaluate
 
     participant = path.parent.name

@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-import neuromech.simulate as sim
+import neuromech.runner as sim
 from neuromech import muscle
 from neuromech.outcome import FALL_PITCH, STATUSES, SampleChecker, Status, check_initial_state
 from neuromech.params import PARAM_INDEX, nominal_params, with_values
-from neuromech.simulate import SimResult, initial_state, simulate, start_state
+from neuromech.runner import SimResult, initial_state, simulate, start_state
 from neuromech.walker import SimConfig, load_walker, output_layout, state_layout
 
 CFG = SimConfig()

@@ -1,16 +1,17 @@
 """The report's energetics: the works integrated every step inside the compiled model agree
 with the same works computed afterwards from power traces recorded every step (two
 independent implementations of the power formulas: walker.mechanical_powers in the step vs
-report._unit_powers), exactly with the same quadrature and within 5 % with the piecewise-linear
-quadrature of analysis.fibre_work_measures."""
+metrics.unit_powers), exactly with the same quadrature and within 5 % with the piecewise-linear
+quadrature of gait.cycle_work; the accumulated metabolic energy against the trapezoid rule on the
+recorded metabolic powers (the cross-checks of the one implementation of COT and Table III in
+neuromech.metrics)."""
 
 import numpy as np
 import pytest
 
-from eom.params import standing_hip_height
-from neuromech import analysis, report
-from neuromech.params import PARAM_INDEX, PARAM_NAMES, nominal_params
-from neuromech.simulate import simulate
+from neuromech import gait, metrics
+from neuromech.params import nominal_params
+from neuromech.runner import simulate
 from neuromech.walker import SimConfig
 
 STRIDES = np.array([0.2, 0.7, 1.2, 1.7])
@@ -24,12 +25,8 @@ def every_step():
 
 def test_fibre_and_elastic_work_match_between_step_accumulators_and_traces(every_step):
     r = every_step
-    e = report.energetics(r, STRIDES)
-    fibre, elastic, _ = report._unit_powers(r)
-    p = r.p
-    weight = report._body_mass(p) * p[PARAM_INDEX["g"]]
-    leg = standing_hip_height(dict(zip(PARAM_NAMES, p)))
-    fw = analysis.fibre_work_measures(r.t, fibre, elastic, weight, leg, np.column_stack([STRIDES[:-1], STRIDES[1:]]))
+    e = metrics.energetics(r, STRIDES)
+    fibre, elastic, _ = metrics.unit_powers(r)
     w = e["fibre_work"]
     assert w["FibPos_J"] > 1.0 and w["ElaPos_J"] > 1.0  # the walker really does work in these windows
     # the same quadrature (rectangles, one per step) on the traces: the power formulas agree
@@ -42,10 +39,12 @@ def test_fibre_and_elastic_work_match_between_step_accumulators_and_traces(every
     assert w["FibPos_J"] == pytest.approx(rect(fibre, 1), rel=1e-9)
     assert w["FibNeg_J"] == pytest.approx(-rect(fibre, -1), rel=1e-9)
     assert w["ElaPos_J"] == pytest.approx(rect(elastic, 1), rel=1e-9)
-    # and the piecewise-linear quadrature of analysis.fibre_work_measures is close
-    assert w["FibPos_J"] == pytest.approx(fw.FibPos_J, rel=0.05)
-    assert w["FibNeg_J"] == pytest.approx(fw.FibNeg_J, rel=0.05)
-    assert w["ElaPos_J"] == pytest.approx(fw.ElaPos_J, rel=0.05)
+    # and the piecewise-linear quadrature (zero crossings located) on the traces is close
+    fib = [gait.cycle_work(r.t, p, STRIDES) for p in fibre.values()]
+    ela = [gait.cycle_work(r.t, p, STRIDES) for p in elastic.values()]
+    assert w["FibPos_J"] == pytest.approx(sum(c[0] for c in fib), rel=0.05)
+    assert w["FibNeg_J"] == pytest.approx(sum(c[1] for c in fib), rel=0.05)
+    assert w["ElaPos_J"] == pytest.approx(sum(c[0] for c in ela), rel=0.05)
     assert w["FibNet"] == pytest.approx(w["FibPos"] + w["FibNeg"], rel=1e-12)
     assert 0.0 <= e["recovery_percent"] <= 100.0
     assert set(e["energy_transfer"]) == {"AKP->knee", "KHP->hip", "KHA->hip"}
@@ -55,8 +54,8 @@ def test_fibre_and_elastic_work_match_between_step_accumulators_and_traces(every
 def test_metabolic_energy_paths_agree_for_the_papers_model(every_step):
     r = every_step
     i1 = len(r.t) - 1
-    acc = report.metabolic_energy(r, "krishnaswamy2011", 0, i1)
+    acc = metrics.metabolic_energy(r, "krishnaswamy2011", 0, i1)
     p = sum(r.y(n) for n in r.y_names if n.startswith("P_met_kr_"))
     trap = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(r.t)))
     assert acc == pytest.approx(trap, rel=0.01)
-    assert report.metabolic_energy(r, "umberger2003", 0, i1) > 0
+    assert metrics.metabolic_energy(r, "umberger2003", 0, i1) > 0

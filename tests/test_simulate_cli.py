@@ -9,9 +9,10 @@ import sys
 import numpy as np
 import pytest
 
+from neuromech.inputs import load_params
+from neuromech.metrics import summarize
 from neuromech.params import nominal_params
-from neuromech.report import summarize
-from neuromech.simulate import load_params, simulate
+from neuromech.runner import simulate
 
 
 def test_cli_writes_timeseries_and_summary(tmp_path):
@@ -60,7 +61,7 @@ def test_summary_of_a_short_run_reports_outcome_and_distance():
 
 
 def test_plot_run_writes_a_png(tmp_path):
-    from neuromech.report import plot_run
+    from neuromech.plots import plot_run
 
     path = plot_run(simulate(nominal_params(), 0.5), tmp_path / "run.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -397,7 +397,7 @@ def test_isometric_energy_formula():
 def test_on_a_real_simulation():
     """Whatever strides the current walker takes: extraction and solve run end to end."""
     from neuromech.params import nominal_params
-    from neuromech.simulate import simulate
+    from neuromech.runner import simulate
 
     res = simulate(nominal_params(), 10.0)
     try:

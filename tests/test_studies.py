@@ -83,8 +83,9 @@ def study_run(tmp_path_factory):
 
 
 def _sim(results: Path, name: str):
-    from neuromech.report import summarize
-    from neuromech.simulate import load_params, simulate
+    from neuromech.inputs import load_params
+    from neuromech.metrics import summarize
+    from neuromech.runner import simulate
     from studies.common import body_vector
 
     res = simulate(load_params(results / name / "optimum.json", body_vector(name)), DURATION)

@@ -6,13 +6,15 @@ import json
 import numpy as np
 import pytest
 
-import neuromech.report as report
-import neuromech.simulate as sim
-from neuromech import analysis
+import neuromech.metrics as metrics
+import neuromech.runner as sim
+import neuromech.simulate as cli
+from neuromech import gait
+from neuromech.metrics import summarize
 from neuromech.params import nominal_params, with_values
-from neuromech.report import summarize, write_outputs
-from neuromech.simulate import initial_state, simulate
+from neuromech.runner import initial_state, simulate
 from neuromech.walker import SimConfig, load_walker, state_layout
+from neuromech.writers import write_outputs
 
 CFG = SimConfig()
 L = state_layout(CFG)
@@ -49,7 +51,7 @@ def test_summary_at_the_lowest_gravity_and_the_old_zero_division(tmp_path):
 
 def test_summary_of_a_run_shorter_than_one_record(tmp_path, capsys):
     out = tmp_path / "o"
-    assert sim.main(["--duration", "0.001", "--out", str(out)]) == 0
+    assert cli.main(["--duration", "0.001", "--out", str(out)]) == 0
     s = strict(json.loads((out / "summary.json").read_text()))
     assert s["status"] == "completed" and s["time_walked_s"] == 0.001
     assert s["cot_J_per_N_m"] == {"krishnaswamy2011": None, "umberger2003": None, "bhargava2004": None}
@@ -109,9 +111,9 @@ def test_energetics_without_positive_metabolic_energy_is_null_not_an_exception(m
     res = simulate(nominal_params(), 0.6)
     t = res.t
     hs = np.array([t[-1] * f for f in (0.1, 0.35, 0.6, 0.85)])
-    fake = analysis.GaitEvents(heel_strike=hs, foot_flat=hs + 0.01, toe_off=hs + 0.1)
-    monkeypatch.setattr(report, "gait_events", lambda r, *a, **k: {"r": fake, "l": fake})
-    monkeypatch.setattr(report, "metabolic_energy", lambda *a, **k: 0.0)
+    fake = gait.GaitEvents(heel_strike=hs, foot_flat=hs + 0.01, toe_off=hs + 0.1)
+    monkeypatch.setattr(metrics, "gait_events", lambda r, *a, **k: {"r": fake, "l": fake})
+    monkeypatch.setattr(metrics, "metabolic_energy", lambda *a, **k: 0.0)
     s = strict(summarize(res))
     assert s["strides_analysed"] > 0
     if s["energetics"] is not None:

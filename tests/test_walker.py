@@ -7,7 +7,7 @@ import pytest
 
 from neuromech import clutch, delay, fsm
 from neuromech.params import N_PARAMS, PARAM_NAMES, nominal_params, validate, with_values
-from neuromech.simulate import initial_state, simulate
+from neuromech.runner import initial_state, simulate
 from neuromech.walker import SimConfig, load_walker, state_layout, step_function
 
 CFG = SimConfig()

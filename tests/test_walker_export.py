@@ -10,7 +10,7 @@ import pytest
 from eom.compile import find_compiler
 from neuromech.export import export_walker
 from neuromech.params import ALL_PARAMS, nominal_params
-from neuromech.simulate import simulate
+from neuromech.runner import simulate
 from neuromech.walker import SimConfig, output_layout
 
 

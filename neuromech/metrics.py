@@ -1,32 +1,40 @@
-"""Summaries and files of a simulation: time series CSV (named columns with units) and a
-JSON summary (outcome, gait measures, cost of transport per metabolic model, R against
-reference data).
+"""Measures of a simulated run (pure: a :class:`neuromech.runner.SimResult` in, numbers out, no
+files): gait events and steps, metabolic energy and the net cost of transport, R against
+reference data, energetics (Table III, efficiencies, recovery, soleus feedback), and
+:func:`summarize`, the JSON-ready summary of all of them.
 
-Gait events come from the recorded ground forces (:func:`neuromech.analysis.detect_events`
-with the model's load threshold).  Steady state: when at least four right strides exist,
+Gait events come from the recorded ground forces (:func:`neuromech.gait.detect_events`
+with the model's load threshold).  Steady state: when at least five right heel strikes exist,
 the first two are skipped.  R (eq. 14) compares the right leg's stride-averaged curves with
 Winter (1991) for angles and GRF and with Dorschky et al. (2019) P01 for joint moments
 (model torque tau = -extensor moment, see :mod:`neuromech.reference_data`).
+
+One implementation of each measure: the cost of transport (eq. 13) and the fibre and elastic
+works of Table III come from the accumulators the compiled step integrates every step
+(:func:`metabolic_energy`, :func:`energetics`; the Umberger and Bhargava models, recorded as
+powers, by the trapezoid rule over the recorded samples).
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
 import math
-import os
-import shutil
-import tempfile
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from eom.params import standing_hip_height, total_mass
-from neuromech import analysis
+from neuromech import gait, measures
+from neuromech.outcome import Status
 from neuromech.params import PARAM_INDEX, PARAM_NAMES
 from neuromech.reference_data import load_reference
-from neuromech.simulate import SimResult, Status
+
+if TYPE_CHECKING:
+    from neuromech.runner import SimResult
+
+__all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_SWING", "body_mass", "body_weight", "correlations", "energetics",
+           "gait_events", "json_ready", "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers",
+           "valid_part"]
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
 MET_MODELS = {"krishnaswamy2011": ("state", "E_met_kr"), "umberger2003": ("output", "P_met_um"),
@@ -37,8 +45,14 @@ def _named(p: np.ndarray) -> dict[str, float]:
     return dict(zip(PARAM_NAMES, np.asarray(p, float).tolist()))
 
 
-def _body_mass(p: np.ndarray) -> float:
+def body_mass(p: np.ndarray) -> float:
+    """Total body mass (kg) of parameter vector ``p``."""
     return float(total_mass(_named(p)))
+
+
+def body_weight(p: np.ndarray) -> float:
+    """Body weight M g (N) of parameter vector ``p``."""
+    return body_mass(p) * float(np.asarray(p, float)[PARAM_INDEX["g"]])
 
 
 #: gait events for the reports: a foot counts as loaded above this fraction of body weight,
@@ -49,14 +63,14 @@ MIN_SWING = 0.15
 
 
 def gait_events(res: SimResult, min_swing: float = MIN_SWING,
-                load_bw: float = EVENT_LOAD_BW) -> dict[str, analysis.GaitEvents]:
+                load_bw: float = EVENT_LOAD_BW) -> dict[str, gait.GaitEvents]:
     """Heel strike, foot flat and toe off of each leg from the recorded GRFs (none for a
     record of fewer than two samples)."""
-    thr = load_bw * _body_mass(res.p) * res.p[PARAM_INDEX["g"]]
+    thr = load_bw * body_mass(res.p) * res.p[PARAM_INDEX["g"]]
     if len(res.t) < 2:
         empty = np.empty(0)
-        return {leg: analysis.GaitEvents(empty, empty, empty) for leg in ("r", "l")}
-    return {leg: analysis.detect_events(res.t, res.y(f"grf_heel_y_{leg}"), res.y(f"grf_ball_y_{leg}"), thr,
+        return {leg: gait.GaitEvents(empty, empty, empty) for leg in ("r", "l")}
+    return {leg: gait.detect_events(res.t, res.y(f"grf_heel_y_{leg}"), res.y(f"grf_ball_y_{leg}"), thr,
                                         min_swing=min_swing)
             for leg in ("r", "l")}
 
@@ -102,7 +116,7 @@ def valid_part(res: SimResult) -> SimResult:
 def summarize(res: SimResult) -> dict:
     """The JSON-ready summary of one run (see module docstring).
 
-    Never raises on a run :func:`neuromech.simulate.simulate` returned: what the run is too
+    Never raises on a run :func:`neuromech.runner.simulate` returned: what the run is too
     short or too broken to define is ``None`` (JSON null, never NaN), and ``undefined`` says
     why for each section that could not be computed.  A blown-up run is summarised over the
     samples before the failing one (:func:`valid_part`); an infeasible start only by its
@@ -129,9 +143,9 @@ def summarize(res: SimResult) -> dict:
     if res.status == Status.INFEASIBLE_START:
         undefined["run"] = "infeasible start: nothing was simulated"
         out["undefined"] = undefined
-        return _clean(out)
+        return json_ready(out)
     v = valid_part(res)
-    mass = _body_mass(v.p)
+    mass = body_mass(v.p)
     g = float(v.p[PARAM_INDEX["g"]])
     x = v.x("x")
     out["distance_m"] = float(x[-1] - x[0])
@@ -139,7 +153,7 @@ def summarize(res: SimResult) -> dict:
     hs_r, hs_l = (np.empty(0), np.empty(0)) if ev is None else (ev["r"].heel_strike, ev["l"].heel_strike)
     out.update(heel_strikes_right=len(hs_r), heel_strikes_left=len(hs_l))
     strides = hs_r[2:] if len(hs_r) >= 5 else hs_r
-    gs = section("gait", lambda: analysis.gait_summary(v.t, x, strides, hs_l)) if len(strides) >= 2 else None
+    gs = section("gait", lambda: gait.gait_summary(v.t, x, strides, hs_l)) if len(strides) >= 2 else None
     if gs is not None:
         out.update(speed_m_s=gs.speed, step_length_m=gs.step_length, stride_time_s=gs.stride_time,
                    stride_length_m=gs.stride_length, strides_analysed=gs.n_strides)
@@ -166,15 +180,15 @@ def summarize(res: SimResult) -> dict:
     else:
         undefined["R"] = undefined["energetics"] = f"{len(strides)} right heel strikes analysed, at least 2 needed"
     out["undefined"] = undefined
-    return _clean(out)
+    return json_ready(out)
 
 
-def _clean(o):
+def json_ready(o):
     """JSON-ready copy: numpy scalars and arrays as Python values, non-finite floats as None."""
     if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
+        return {str(k): json_ready(v) for k, v in o.items()}
     if isinstance(o, (list, tuple, np.ndarray)):
-        return [_clean(v) for v in o]
+        return [json_ready(v) for v in o]
     if isinstance(o, (bool, np.bool_)):
         return bool(o)
     if isinstance(o, (int, np.integer)):
@@ -186,11 +200,10 @@ def _clean(o):
     return o
 
 
-def _unit_powers(res: SimResult) -> tuple[dict, dict, dict]:
+def unit_powers(res: SimResult) -> tuple[dict, dict, dict]:
     """CE power of each Hill muscle, power delivered by each elastic element, and the power
     each biarticular unit delivers at its proximal joint (W, recorded samples)."""
     from neuromech import mtu
-    from neuromech.params import PARAM_NAMES
     from neuromech.walker import LEGS
 
     P = dict(zip(PARAM_NAMES, res.p))
@@ -227,15 +240,15 @@ def energetics(res: SimResult, strides: np.ndarray) -> dict:
     compiled model (exact to the integrator; the 200 Hz records miss part of the spiky spring
     power); the energy transfer and the joint/COM works from the recorded samples.
     """
-    mass = _body_mass(res.p)
+    mass = body_mass(res.p)
     weight = mass * float(res.p[PARAM_INDEX["g"]])
     leg = float(standing_hip_height(_named(res.p)))
     mgl = weight * leg
     cycles = np.column_stack([strides[:-1], strides[1:]])
     n = len(cycles)
     i0, i1 = (int(np.searchsorted(res.t, s)) for s in (strides[0], strides[-1]))
-    _, _, proximal = _unit_powers(res)
-    transfer = analysis.energy_transfer(res.t, proximal, weight, leg, cycles)
+    _, _, proximal = unit_powers(res)
+    transfer = measures.energy_transfer(res.t, proximal, weight, leg, cycles)
     ce_pos, ce_neg = _per_cycle(res, "W_ce_pos_", i0, i1, n), _per_cycle(res, "W_ce_neg_", i0, i1, n)
     el_pos = _per_cycle(res, "W_el_pos_", i0, i1, n)
     work = {"FibPos_J": sum(ce_pos.values()), "FibNeg_J": sum(ce_neg.values()), "ElaPos_J": sum(el_pos.values())}
@@ -244,24 +257,24 @@ def energetics(res: SimResult, strides: np.ndarray) -> dict:
     work["per_muscle_J"] = {m: (ce_pos[m], ce_neg[m]) for m in ce_pos}
     work["per_elastic_pos_J"] = el_pos
     joint_power = sum(res.y(f"tau_{j}_{s}") * res.x(f"{j}_{s}_d") for j in ("hip", "knee", "ankle") for s in "rl")
-    w_pos, w_neg, _ = analysis.cycle_work(res.t, joint_power, cycles)
+    w_pos, w_neg, _ = gait.cycle_work(res.t, joint_power, cycles)
     grf = {ax: sum(res.y(f"grf_{pt}_{ax}_{s}") for pt in ("heel", "ball") for s in "rl") for ax in "xy"}
     com_power = grf["x"] * res.y("com_vx") + grf["y"] * res.y("com_vy")
-    c_pos, c_neg, _ = analysis.cycle_work(res.t, com_power, cycles)
+    c_pos, c_neg, _ = gait.cycle_work(res.t, com_power, cycles)
     e_met = metabolic_energy(res, "umberger2003", i0, i1) / n
-    eff = (analysis.efficiencies(e_met, joint_work_pos=w_pos, joint_work_neg=w_neg, ce_work_pos=work["FibPos_J"],
+    eff = (measures.efficiencies(e_met, joint_work_pos=w_pos, joint_work_neg=w_neg, ce_work_pos=work["FibPos_J"],
                                  com_work_pos=c_pos, com_work_neg=c_neg)
            if math.isfinite(e_met) and e_met > 0 else None)  # undefined without metabolic energy
-    ep, ek, eel = (analysis.cycle_mean_sd(res.t, res.y(n_), strides).mean
+    ep, ek, eel = (gait.cycle_mean_sd(res.t, res.y(n_), strides).mean
                    for n_ in ("E_potential", "E_kinetic", "E_elastic"))
     a = res.x("fsm_ankle_r")
     stance = (a > 1.5) & (a < 2.5)
-    fb = analysis.feedback_contributions(res.y("apf_fb_force_r"), res.y("apf_fb_velocity_r"),
+    fb = measures.feedback_contributions(res.y("apf_fb_force_r"), res.y("apf_fb_velocity_r"),
                                          res.y("apf_fb_length_r"), t=res.t, stance=stance) if stance.any() else None
     return {"normalisation": "works / (M g L), L = standing hip height", "energy_transfer": transfer.normalized,
             "fibre_work": work, "efficiency": eff,
-            "recovery_percent": analysis.percent_recovery(ep, ek),
-            "recovery_with_elastic_percent": analysis.percent_recovery(ep, ek, eel),
+            "recovery_percent": measures.percent_recovery(ep, ek),
+            "recovery_with_elastic_percent": measures.percent_recovery(ep, ek, eel),
             "apf_feedback_contributions": fb}
 
 
@@ -270,10 +283,10 @@ def correlations(res: SimResult, strides: np.ndarray) -> dict[str, float]:
     winter, dorschky = load_reference("winter1991"), load_reference("dorschky2019")
 
     def mean_cycle(sig):
-        return analysis.cycle_mean_sd(res.t, sig, strides).mean
+        return gait.cycle_mean_sd(res.t, sig, strides).mean
 
     def r(model, ref, quantity):
-        return float(analysis.max_cross_correlation(mean_cycle(model), ref.model_mean(quantity),
+        return float(gait.max_cross_correlation(mean_cycle(model), ref.model_mean(quantity),
                                                     reference_pct=ref.gait_cycle_pct))
 
     out = {}
@@ -285,123 +298,3 @@ def correlations(res: SimResult, strides: np.ndarray) -> dict[str, float]:
     for axis, q in (("x", "grf_anterior_bw"), ("y", "grf_vertical_bw")):
         out[f"grf_{axis}"] = r(res.y(f"grf_heel_{axis}_r") + res.y(f"grf_ball_{axis}_r"), winter, q)
     return out
-
-
-#: the files a run writes into its output folder
-OUTPUT_FILES = ("timeseries.csv", "summary.json", "run.png")
-
-
-def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = False) -> dict:
-    """Write ``timeseries.csv``, ``summary.json`` (and with ``plot`` ``run.png``) into
-    ``out_dir``; return the summary.
-
-    Atomic: the files are written into a temporary folder beside ``out_dir`` and moved in at
-    the end, so ``out_dir`` holds one complete run or nothing new.  A folder that holds only
-    a previous run's files is swapped for the new one; in a folder with other files the run's
-    files are replaced one by one (each atomically) and stale ones removed.
-    """
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ValueError(f"{out_dir} exists and is not a folder")
-    parent = out_dir.absolute().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
-    try:
-        summary = _write_files(res, tmp, participant, plot)
-        _install(tmp, out_dir)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return summary
-
-
-def _write_files(res: SimResult, folder: Path, participant, plot: bool) -> dict:
-    from neuromech.walker import output_layout, state_layout
-
-    L, Y = state_layout(res.cfg), output_layout()
-    keep = [k for k, n in enumerate(L.column_names()) if not n.startswith("buf_")]
-    header = ["time [s]"] + [L.column_names()[k] for k in keep] + Y.column_names()
-    with (folder / "timeseries.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for i in range(len(res.t)):
-            w.writerow([f"{res.t[i]:.6g}"] + [f"{v:.9g}" for v in res.X[i, keep]] + [f"{v:.9g}" for v in res.Y[i]])
-    summary = summarize(res)
-    if participant is not None:
-        summary["participant"] = _clean({"name": participant.name, "body_mass_kg": participant.body_mass_kg,
-                                         "height_m": participant.height_m})
-    (folder / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
-    if plot:
-        plot_run(res, folder / "run.png")
-    return summary
-
-
-def _install(tmp: Path, out_dir: Path) -> None:
-    """Move the finished files of ``tmp`` into ``out_dir`` (see :func:`write_outputs`)."""
-    if out_dir.is_dir() and not any(out_dir.iterdir()):
-        try:
-            out_dir.rmdir()
-        except OSError:
-            pass
-    if not out_dir.exists():
-        os.rename(tmp, out_dir)
-        return
-    names = {p.name for p in out_dir.iterdir()}
-    if names and names <= set(OUTPUT_FILES) and all((out_dir / n).is_file() for n in names):
-        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.absolute().parent))
-        try:
-            os.rename(out_dir, old / "run")
-        except OSError:  # e.g. the current directory: replace the files one by one below
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            try:
-                os.rename(tmp, out_dir)
-            except OSError:
-                os.rename(old / "run", out_dir)
-                raise
-            finally:
-                shutil.rmtree(old, ignore_errors=True)
-            return
-    new = [p.name for p in tmp.iterdir()]
-    for n in new:
-        os.replace(tmp / n, out_dir / n)
-    for n in OUTPUT_FILES:
-        if n not in new and (out_dir / n).is_file():
-            (out_dir / n).unlink()
-
-
-def plot_run(res: SimResult, path: Path) -> Path:
-    """Figure of a run: joint angles (deg, data convention), vertical GRF (BW) and HAT pitch
-    over time, with Winter's (1991) range (mean +- SD over the cycle) as a band."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    winter = load_reference("winter1991")
-    status = res.status
-    res = valid_part(res)
-    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
-    for ax, joint, q in zip(axes, ("hip", "knee", "ankle"),
-                            ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg")):
-        lo = np.min(winter.mean[q] - winter.sd[q])
-        hi = np.max(winter.mean[q] + winter.sd[q])
-        ax.axhspan(lo, hi, color="0.9", label="Winter 1991 range")
-        for leg, style in (("r", "-"), ("l", "--")):
-            ax.plot(res.t, np.degrees(res.x(f"{joint}_{leg}")), style, label=f"{joint} {leg}")
-        ax.set_ylabel(f"{joint} (deg)")
-        ax.legend(loc="upper right", fontsize=7)
-    weight = _body_mass(res.p) * float(res.p[PARAM_INDEX["g"]])
-    for leg, style in (("r", "-"), ("l", "--")):
-        axes[3].plot(res.t, (res.y(f"grf_heel_y_{leg}") + res.y(f"grf_ball_y_{leg}")) / weight, style, label=leg)
-    axes[3].set_ylabel("vertical GRF (BW)")
-    axes[3].legend(loc="upper right", fontsize=7)
-    axes[4].plot(res.t, np.degrees(res.x("pitch")))
-    axes[4].set_ylabel("HAT pitch (deg)")
-    axes[4].set_xlabel("time (s)")
-    title = f"walked {res.t_end:.2f} s" + ("" if status == Status.COMPLETED else f", {status}: {res.cause}")
-    fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path

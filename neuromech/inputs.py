@@ -1,0 +1,92 @@
+"""Inputs of a run: a participant (shipped number or name, or a TOML file) and parameters (the
+nominal set on a body, overridden by a JSON file ``{"name": value, ...}``).  Every bad input
+raises ValueError naming what is wrong and what is allowed.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from neuromech.params import nominal_params, validate
+
+__all__ = ["load_params", "load_participant"]
+
+
+def load_participant(which: int | str | Path):
+    """A participant (:class:`eom.participant.Participant`): a shipped number or name (``1``,
+    ``"WBDS01"``) or a TOML file with a ``[participant]`` table; its body parameters are
+    ``eom.participant.body_params(participant)``."""
+    from eom.participant import load_participant as _load
+    from eom.participant import participant_file
+
+    src = str(which)
+    if not src.strip():
+        raise ValueError("expected a shipped participant number or name (1, WBDS01) or a TOML file, got ''")
+    if isinstance(which, Path) or src.endswith(".toml") or "/" in src or Path(src).exists():
+        path = Path(src)
+        if not path.exists():
+            raise ValueError(f"{src}: no such file")
+        if not path.is_file():
+            raise ValueError(f"{src}: is not a file (a TOML file with a [participant] table is expected)")
+    else:
+        try:
+            path = participant_file(which)
+        except (FileNotFoundError, OSError) as e:
+            raise ValueError(str(e)) from None
+    try:
+        return _load(path)
+    except (ValueError, OSError) as e:
+        msg = str(e)
+        raise ValueError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+
+
+def _reject_duplicates(pairs):
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise ValueError(f"parameter {k!r} is given twice")
+        out[k] = v
+    return out
+
+
+def load_params(path: str | Path | None, body=None) -> np.ndarray:
+    """Parameters: nominal (with ``body`` segments: a body parameter vector or a participant of
+    :func:`load_participant`), overridden by a JSON file ``{"name": value, ...}``; a missing
+    file, a folder, invalid JSON, unknown or repeated names, values that are not numbers and
+    out-of-bounds values raise ValueError naming them."""
+    from neuromech.params import with_values
+
+    if body is not None and hasattr(body, "body_mass_kg"):  # a participant
+        from eom.participant import body_params
+
+        body = body_params(body)
+    p = nominal_params(body)
+    if path is not None:
+        path = Path(path)
+        if not path.exists():
+            raise ValueError(f"{path}: no such file")
+        if not path.is_file():
+            raise ValueError(f"{path}: is not a file (a JSON object of parameter names to values is expected)")
+        try:
+            # NaN and Infinity are read as floats so that with_values names their field
+            values = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_reject_duplicates,
+                                parse_constant=float)
+        except UnicodeDecodeError as e:
+            raise ValueError(f"{path}: not UTF-8 text ({e.reason})") from None
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
+        except OSError as e:
+            raise ValueError(f"{path}: cannot read: {e.strerror}") from None
+        if not isinstance(values, dict):
+            raise ValueError(f"{path}: expected a JSON object of parameter names to values, "
+                             f"got {type(values).__name__}")
+        try:
+            p = with_values(p, values)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
+    return validate(p)
