@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eom", description=__doc__)
     ap.add_argument("--backend", default="auto", choices=("auto", "c", "vm"))
     args = ap.parse_args(argv)
@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> None:
     mass = total_mass(d)
     print(f"standing pose: hip height {q[1]:.3f} m, COM height {float(com[1]):.3f} m, "
           f"mass {mass:.2f} kg, potential energy {float(pe):.1f} J")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -15,7 +15,7 @@ holds
 * ``Makefile`` and ``README.txt`` with the build line
   ``gcc -O2 -o example example_body.c body.c -lm`` -- only a C compiler and libm needed.
 
-Command line: ``python -m eom.export --out DIR [--basename body]`` or ``neuromech-export``.
+Command line: ``python -m eom.export --out DIR [--basename body]`` or ``neuromech-export-body``.
 """
 
 from __future__ import annotations
@@ -410,7 +410,7 @@ def export_cli(export, prog: str, description: str, default_basename: str,
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: export the body as standalone C and print the files written."""
-    return export_cli(export_body, "neuromech-export", __doc__.splitlines()[0], "body", argv)
+    return export_cli(export_body, "python -m eom.export", __doc__.splitlines()[0], "body", argv)
 
 
 if __name__ == "__main__":

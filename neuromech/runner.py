@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from neuromech import mtu, muscle
+from neuromech.checks import real_number
 from neuromech.outcome import (
     FALL_HIP_FRACTION,
     FALL_PITCH,
@@ -34,7 +35,6 @@ from neuromech.outcome import (
     Violation,
     check_config,
     check_initial_state,
-    real_number,
 )
 from neuromech.params import PARAM_NAMES, validate
 from neuromech.walker import LEG_Q, LEGS, SimConfig, load_walker, output_layout, state_layout

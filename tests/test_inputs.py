@@ -307,7 +307,7 @@ def test_sim_config_fields_are_checked_by_name(field, bad):
 def test_config_field_checks_work_on_any_object_with_the_fields():
     from types import SimpleNamespace
 
-    from neuromech.outcome import check_config_fields
+    from neuromech.checks import check_config_fields
 
     good = dict(dt=5e-4, substeps=10, n_record=100, delay_ankle=0.02, delay_hip=0.005)
     check_config_fields(SimpleNamespace(**good))
