@@ -113,6 +113,8 @@ from numbers import Real
 import casadi as ca
 import numpy as np
 
+from neuromech.params import nominal
+
 __all__ = [
     "G",
     "GEYER_BODY_MASS",
@@ -129,8 +131,8 @@ __all__ = [
     "joint_limit_torques",
 ]
 
-G = 9.81
-"""Gravity of Geyer's model, m/s²."""
+G = nominal("g")
+"""Gravity, m/s² (the parameter table's ``g``, 9.81, Geyer's value)."""
 
 GEYER_BODY_MASS = 80.0
 """Total mass of Geyer's model, kg (2·(1.25 + 3.5 + 8.5) + 53.5)."""
@@ -177,9 +179,12 @@ def _ops(*args):
 class ContactParams:
     """Parameters of the Geyer–Herr ground contact, per contact point (§2.6 [C]).
 
-    Defaults are Geyer's values for his 80 kg model (``m*g = 784.8 N``); use
-    :meth:`for_body_weight` to scale the stiffnesses to another body.  Fields may also be
-    CasADi symbols (e.g. to expose ``k_y`` as a parameter of the compiled step).
+    Defaults are the parameter table's nominal values (:mod:`neuromech.params`: ``contact_*``,
+    ``mu_*``, ``v_stick``; Geyer's law and values, the stiffnesses per body weight taken for his
+    80 kg model, ``m*g = 784.8 N``), including the table's damping caps (``contact_cy_max``,
+    ``contact_cx_max``, ours); pass ``c_y_max=math.inf, c_x_max=math.inf`` for Geyer's uncapped
+    law.  Use :meth:`for_body_weight` to scale the stiffnesses to another body.  Fields may also
+    be CasADi symbols (e.g. to expose ``k_y`` as a parameter of the compiled step).
 
     Attributes:
         k_y: vertical stiffness, N/m; Geyer ``k_gy = m*g / 0.01 m``.
@@ -198,15 +203,15 @@ class ContactParams:
             spring with linear damping ``c_max`` beyond.
     """
 
-    k_y: float = GEYER_BODY_MASS * G / 0.01
-    v_y_max: float = 0.03
-    k_x: float = GEYER_BODY_MASS * G / 0.1
-    v_x_max: float = 0.03
-    mu_stick: float = 0.9
-    mu_slide: float = 0.8
-    v_stick: float = 0.01
-    c_y_max: float = math.inf
-    c_x_max: float = math.inf
+    k_y: float = GEYER_BODY_MASS * G * nominal("contact_ky_bw")
+    v_y_max: float = nominal("contact_vy_max")
+    k_x: float = GEYER_BODY_MASS * G * nominal("contact_kx_bw")
+    v_x_max: float = nominal("contact_vx_max")
+    mu_stick: float = nominal("mu_stick")
+    mu_slide: float = nominal("mu_slide")
+    v_stick: float = nominal("v_stick")
+    c_y_max: float = nominal("contact_cy_max")
+    c_x_max: float = nominal("contact_cx_max")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -216,7 +221,8 @@ class ContactParams:
 
     @classmethod
     def for_body_weight(
-        cls, mg: float, *, dy_ref: float = 0.01, dx_ref: float = 0.1, **overrides
+        cls, mg: float, *, dy_ref: float = 1.0 / nominal("contact_ky_bw"),
+        dx_ref: float = 1.0 / nominal("contact_kx_bw"), **overrides
     ) -> ContactParams:
         """Geyer's scaling: ``k_y = mg/dy_ref`` (1 cm), ``k_x = mg/dx_ref`` (10 cm).
 

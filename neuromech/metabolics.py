@@ -40,8 +40,7 @@ MAX_SLOW_TWITCH_SHORTENING = 100.0
 #: antoinefalisse/3dpredictsim ``MetabolicEnergy/getSlowTwitchRatios.m``, which cites
 #: Uchida et al. 2016 and uses 0.5 "when no data were available"; the primary histology is
 #: said to be Johnson et al. 1973 [M, unverified].  Groups are the mean of their members in that
-#: file.  Endo & Herr units: APF=soleus, HE=gluteus maximus, HF=iliopsoas, AD=tibialis anterior,
-#: AKP=gastrocnemius, KE=vasti, KF=biceps femoris short head, KHP=hamstrings, KHA=rectus femoris.
+#: file.  Which Endo & Herr unit stands for which muscle: ``neuromech.mtu.UNITS`` (``Unit.muscle``).
 DEFAULT_SLOW_TWITCH_FRACTION: dict[str, float] = {
     "soleus": 0.803,
     "gastrocnemius": 0.5365,  # mean of medial 0.566 and lateral 0.507

@@ -21,23 +21,28 @@ class Unit:
     name: str
     kind: str                      # "hill" or "clutch"
     spans: tuple[tuple[str, int], ...]  # (joint, s) pairs
-    muscle: str                    # the human muscle group it stands for
+    muscle: str                    # the human muscle (group) it stands for, as named in
+                                   # metabolics.DEFAULT_SLOW_TWITCH_FRACTION (its fibre types)
+    description: str = ""
 
     def arm(self, joint: str) -> str:
         return f"r_{self.name}_{joint}"
 
 
+#: The nine units and the human muscles they stand for: the one place of this mapping (the
+#: metabolic models take each unit's fibre-type fraction by ``Unit.muscle``).
 UNITS: tuple[Unit, ...] = (
-    Unit("APF", "hill", (("ankle", +1),), "soleus"),
-    Unit("HE", "hill", (("hip", +1),), "gluteus maximus"),
-    Unit("HF", "hill", (("hip", -1),), "iliopsoas (grouped hip flexors)"),
-    Unit("AD", "clutch", (("ankle", -1),), "tibialis anterior"),
-    Unit("AKP", "clutch", (("ankle", +1), ("knee", -1)), "gastrocnemius"),
-    Unit("KE", "clutch", (("knee", +1),), "vasti"),
-    Unit("KF", "clutch", (("knee", -1),), "biceps femoris short head"),
-    Unit("KHP", "clutch", (("knee", -1), ("hip", +1)), "hamstrings"),
-    Unit("KHA", "clutch", (("knee", +1), ("hip", -1)), "rectus femoris"),
+    Unit("APF", "hill", (("ankle", +1),), "soleus", "ankle plantar flexor"),
+    Unit("HE", "hill", (("hip", +1),), "gluteus_maximus", "hip extensor"),
+    Unit("HF", "hill", (("hip", -1),), "iliopsoas", "hip flexor (grouped hip flexors)"),
+    Unit("AD", "clutch", (("ankle", -1),), "tibialis_anterior", "ankle dorsiflexor"),
+    Unit("AKP", "clutch", (("ankle", +1), ("knee", -1)), "gastrocnemius", "ankle-knee posterior"),
+    Unit("KE", "clutch", (("knee", +1),), "vasti", "knee extensor"),
+    Unit("KF", "clutch", (("knee", -1),), "biceps_femoris_short", "knee flexor (biceps femoris short head)"),
+    Unit("KHP", "clutch", (("knee", -1), ("hip", +1)), "hamstrings", "knee-hip posterior"),
+    Unit("KHA", "clutch", (("knee", +1), ("hip", -1)), "rectus_femoris", "knee-hip anterior"),
 )
+UNIT = {u.name: u for u in UNITS}
 UNIT_NAMES: tuple[str, ...] = tuple(u.name for u in UNITS)
 HILL: tuple[Unit, ...] = tuple(u for u in UNITS if u.kind == "hill")
 CLUTCH: tuple[Unit, ...] = tuple(u for u in UNITS if u.kind == "clutch")

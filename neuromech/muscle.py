@@ -38,14 +38,18 @@ from functools import lru_cache
 
 import casadi as ca
 
+from neuromech.params import STIM_MIN, nominal
+
 Scalar = float | ca.SX | ca.MX | ca.DM
 
 #: Floor on activation in the velocity rule's denominator ``act f_L + f_PE`` (dimensionless).
-#: Equal to Geyer's minimum stimulation/pre-activation, so :func:`activation_step` never
+#: Equal to Geyer's minimum stimulation/pre-activation :data:`STIM_MIN` (defined with the
+#: parameter table, whose ``prestim`` may not go below it), so :func:`activation_step` never
 #: produces an activation below it and the floor only guards against a zero denominator.
-ACTIVATION_FLOOR = 0.01
-#: Minimum stimulation (Geyer's pre-stimulation, 0.01; paper-numbers.md §2.2, §2.5).
-STIM_MIN = 0.01
+ACTIVATION_FLOOR = STIM_MIN
+#: Shape constants of the curves, the defaults below: the parameter table's nominal values
+#: (Geyer's, ``nms_model_MechInit.m``; paper-numbers.md §2.2).
+W, C, K, N, TAU_ACT = (nominal(n) for n in ("muscle_w", "muscle_c", "muscle_K", "muscle_N", "tau_act"))
 #: Slope d(v_norm)/d(f_V) of Geyer's shallow linear continuation of the inverse force-velocity
 #: curve above ``f_V = N`` (paper-numbers.md §2.4; the same 0.01 is in the Song & Geyer
 #: Python port): loads above N times the isometric force lengthen the fibre only slowly.
@@ -60,8 +64,9 @@ class HillParams:
     """Parameters of one Hill-type muscle-tendon unit.
 
     Fields may be floats or CasADi symbols (e.g. optimised f_max and l_opt of the soleus).
-    Defaults of the shape constants are Geyer's (``nms_model_MechInit.m``, 2006; the same
-    values as Geyer & Herr 2010; paper-numbers.md §2.2) [C].
+    Defaults of the shape constants are the parameter table's nominal values (``muscle_w``,
+    ``muscle_c``, ``muscle_K``, ``muscle_N``, ``tau_act``: Geyer's, ``nms_model_MechInit.m``,
+    2006; the same values as Geyer & Herr 2010; paper-numbers.md §2.2) [C].
     """
 
     f_max: Scalar  #: maximum isometric force [N]
@@ -69,11 +74,11 @@ class HillParams:
     v_max: Scalar  #: maximum shortening velocity [l_opt/s] (Geyer: 6 for SOL, 12 for GLU/HFL)
     l_slack: Scalar  #: tendon slack length [m]
     k_se: Scalar  #: linear tendon stiffness [N/m] (Endo & Herr's linear SE)
-    w: Scalar = 0.56  #: width of the force-length bell [l_opt]
-    c: Scalar = 0.05  #: f_L at l_norm = 1 +- w [dimensionless]
-    K: Scalar = 5.0  #: force-velocity curvature constant [dimensionless]
-    N: Scalar = 1.5  #: eccentric force enhancement at v_norm = 1 [f_max]
-    tau_act: Scalar = 0.01  #: excitation-contraction time constant [s]
+    w: Scalar = W  #: width of the force-length bell [l_opt]
+    c: Scalar = C  #: f_L at l_norm = 1 +- w [dimensionless]
+    K: Scalar = K  #: force-velocity curvature constant [dimensionless]
+    N: Scalar = N  #: eccentric force enhancement at v_norm = 1 [f_max]
+    tau_act: Scalar = TAU_ACT  #: excitation-contraction time constant [s]
 
     @property
     def v_max_mps(self) -> Scalar:
@@ -101,7 +106,7 @@ def _out(x):
 # ----------------------------------------------------------------------------- curves
 
 
-def force_length(l_norm: Scalar, w: Scalar = 0.56, c: Scalar = 0.05) -> Scalar:
+def force_length(l_norm: Scalar, w: Scalar = W, c: Scalar = C) -> Scalar:
     """Active force-length factor ``exp(ln(c) |(l_norm - 1)/w|^3)`` [dimensionless, 0..1].
 
     ``l_norm = l_ce / l_opt``; equals 1 at ``l_norm = 1`` and ``c`` at ``1 +- w``.
@@ -109,7 +114,7 @@ def force_length(l_norm: Scalar, w: Scalar = 0.56, c: Scalar = 0.05) -> Scalar:
     return _out(ca.exp(ca.log(c) * ca.fabs((l_norm - 1.0) / w) ** 3))
 
 
-def force_velocity(v_norm: Scalar, K: Scalar = 5.0, N: Scalar = 1.5) -> Scalar:
+def force_velocity(v_norm: Scalar, K: Scalar = K, N: Scalar = N) -> Scalar:
     """Force-velocity factor [dimensionless] of ``v_norm = v_ce/(v_max l_opt)`` (< 0: shortening).
 
     Shortening (Hill): ``(1 + v)/(1 - K v)``, so f_V(0) = 1 and f_V(-1) = 0 (negative below -1).
@@ -124,7 +129,7 @@ def force_velocity(v_norm: Scalar, K: Scalar = 5.0, N: Scalar = 1.5) -> Scalar:
     return _out(ca.if_else(v_norm < 0.0, shortening, lengthening))
 
 
-def force_velocity_inverse(fv: Scalar, K: Scalar = 5.0, N: Scalar = 1.5) -> Scalar:
+def force_velocity_inverse(fv: Scalar, K: Scalar = K, N: Scalar = N) -> Scalar:
     """Normalised fibre velocity ``v_norm`` (< 0: shortening) giving the factor ``fv``.
 
     Closed-form inverse of :func:`force_velocity`:
@@ -145,12 +150,12 @@ def force_velocity_inverse(fv: Scalar, K: Scalar = 5.0, N: Scalar = 1.5) -> Scal
     return _out(ca.if_else(f <= 1.0, shortening, lengthening))
 
 
-def parallel_elastic(l_norm: Scalar, w: Scalar = 0.56) -> Scalar:
+def parallel_elastic(l_norm: Scalar, w: Scalar = W) -> Scalar:
     """Parallel elasticity ``((l_norm - 1)/w)^2`` for ``l_norm > 1``, else 0 [f_max]."""
     return _out((ca.fmax(l_norm - 1.0, 0.0) / w) ** 2)
 
 
-def buffer_elastic(l_norm: Scalar, w: Scalar = 0.56) -> Scalar:
+def buffer_elastic(l_norm: Scalar, w: Scalar = W) -> Scalar:
     """Buffer elasticity ``((l_norm - (1 - w))/(w/2))^2`` for ``l_norm < 1 - w``, else 0 [f_max].
 
     Resists compression of very short fibres (pushes the fibre longer).
@@ -291,13 +296,15 @@ def fibre_length_step(l_ce: Scalar, act: Scalar, l_mtu: Scalar, dt: Scalar, p: H
     return _out(ca.fmin(ca.fmax(l_next, L_NORM_MIN * p.l_opt), L_NORM_MAX * p.l_opt))
 
 
-def activation_step(act: Scalar, stim: Scalar, dt: Scalar, tau: Scalar = 0.01) -> Scalar:
+def activation_step(act: Scalar, stim: Scalar, dt: Scalar, tau: Scalar = TAU_ACT) -> Scalar:
     """Activation after a step ``dt`` [s] of ``tau dA/dt = S - A`` (time constant ``tau`` [s]).
 
     Exact discretisation for stimulation held constant over the step:
     ``A_next = S + (A - S) exp(-dt/tau)``, with ``S = stim`` clipped to ``[STIM_MIN, 1]``
     (:data:`STIM_MIN` = 0.01 is Geyer's pre-stimulation, the minimum stimulation of every
-    muscle; §2.5).  Stable for any ``dt``; activation starting in [0.01, 1] stays there.
+    muscle; §2.5; the table's ``prestim`` cannot go below it, so the walker's stimulation, clipped
+    to ``[prestim, 1]``, is never changed by this floor).  Stable for any ``dt``; activation
+    starting in [0.01, 1] stays there.
     """
     s = ca.fmin(ca.fmax(stim, STIM_MIN), 1.0)
     return _out(s + (act - s) * ca.exp(-dt / tau))

@@ -29,6 +29,11 @@ import numpy as np
 from eom.params import BODY_PARAMS, ParamSpec
 
 DEG = math.pi / 180.0
+#: Minimum stimulation of the Hill muscles (Geyer's pre-stimulation, 0.01; paper-numbers.md §2.2,
+#: §2.5): the lower bound of ``prestim``, the floor of :func:`neuromech.muscle.activation_step`
+#: and the activation floor of the fibre-velocity rule (:data:`neuromech.muscle.ACTIVATION_FLOOR`).
+#: A ``prestim`` below it would be overridden by those floors, so the table does not allow one.
+STIM_MIN = 0.01
 _GH = "G&H (paper-numbers.md §2.2-2.8)"
 _EH = "Endo & Herr 2014 Section II-E bounds rule"
 
@@ -87,7 +92,8 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("muscle_N", "F_max", "eccentric force plateau", 1.5, 1.05, 2.5,
        _GH + "; lower bound above 1: the inverse force-velocity curve divides by N - 1"),
     _p("tau_act", "s", "excitation-contraction time constant", 0.01, 0.001, 0.1, _GH),
-    _p("prestim", "-", "pre-stimulation (minimum stimulation) of the Hill muscles", 0.01, 0.0, 0.2, _GH),
+    _p("prestim", "-", "pre-stimulation (minimum stimulation) of the Hill muscles", 0.01, STIM_MIN, 0.2,
+       _GH + "; lower bound STIM_MIN: the muscle model floors stimulation and activation there"),
     # --- clutch springs (isometric muscle + linear tendon) ---------------------------
     _k("AD_k", _est_k("AD"), "ankle dorsiflexor (tibialis anterior) tendon stiffness", _EST),
     _k("AKP_k", _est_k("AKP"), "ankle-knee posterior (gastrocnemius) tendon stiffness", _EST),
@@ -249,6 +255,7 @@ NEURO_PARAMS = tuple(_tuned(s) for s in NEURO_PARAMS)
 ALL_PARAMS: tuple[ParamSpec, ...] = BODY_PARAMS + NEURO_PARAMS
 PARAM_NAMES: tuple[str, ...] = tuple(s.name for s in ALL_PARAMS)
 PARAM_INDEX: dict[str, int] = {n: i for i, n in enumerate(PARAM_NAMES)}
+_NOMINAL: dict[str, float] = {s.name: s.nominal for s in ALL_PARAMS}
 N_PARAMS = len(ALL_PARAMS)
 OPTIMISED: tuple[str, ...] = tuple(s.name for s in ALL_PARAMS if s.optimised)
 assert len(PARAM_NAMES) == len(PARAM_INDEX), "duplicate parameter name"
@@ -264,6 +271,13 @@ def nominal_params(body: np.ndarray | None = None) -> np.ndarray:
             raise ValueError(f"body parameters must have {len(BODY_PARAMS)} entries, got {body.shape}")
         p[: len(BODY_PARAMS)] = body
     return p
+
+
+def nominal(name: str) -> float:
+    """The table's nominal value of parameter ``name`` (the defaults of
+    :class:`neuromech.muscle.HillParams`, :class:`neuromech.contact.ContactParams`, ... come from
+    here, so every constant has one place)."""
+    return _NOMINAL[name]
 
 
 def validate(p: np.ndarray) -> np.ndarray:

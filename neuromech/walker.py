@@ -55,10 +55,6 @@ POINTS = ("heel", "ball")
 #: ``contact_points`` and ``fext`` vectors (its y follows; :data:`eom.derive.CONTACT_FORCES`)
 POINT_INDEX = {f"{pt}_{leg}": CONTACT_FORCES.index(f"{pt}_{leg}_x") for leg in LEGS for pt in POINTS}
 N_HILL, N_CLUTCH = len(mtu.HILL), len(mtu.CLUTCH)
-#: slow-twitch fibre fraction per unit, for the Umberger and Bhargava models
-SLOW_TWITCH = {"APF": "soleus", "HE": "gluteus_maximus", "HF": "iliopsoas", "AD": "tibialis_anterior",
-               "AKP": "gastrocnemius", "KE": "vasti", "KF": "biceps_femoris_short", "KHP": "hamstrings",
-               "KHA": "rectus_femoris"}
 
 
 @dataclass(frozen=True)
@@ -435,7 +431,7 @@ class UnitMetabolics(NamedTuple):
 
 def unit_metabolics(u: mtu.Unit, leg: Leg, P, models: tuple[str, ...] = ("kr", "um", "bh")) -> UnitMetabolics:
     """Clutch units are isometric at l_opt with activation F/F_max."""
-    frac = metabolics.DEFAULT_SLOW_TWITCH_FRACTION[SLOW_TWITCH[u.name]]
+    frac = metabolics.DEFAULT_SLOW_TWITCH_FRACTION[u.muscle]  # slow-twitch fibre fraction
     if u.kind == "hill":
         h = leg.hill[u.name]
         hp = h.params

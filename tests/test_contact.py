@@ -22,7 +22,7 @@ from neuromech.contact import (
     joint_limit_torques,
 )
 
-P = ContactParams()
+P = ContactParams(c_y_max=math.inf, c_x_max=math.inf)  # Geyer's law, without the walker's damping caps
 M = 80.0
 DT = 0.5e-3
 
