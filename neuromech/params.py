@@ -338,5 +338,17 @@ def markdown_table() -> str:
             "Endo & Herr's optimisation parameters (Section II-E).\n\n" + "\n".join(rows) + "\n")
 
 
-if __name__ == "__main__":
+def main(argv: list[str] | None = None) -> int:
+    """``python -m neuromech.params``: print the parameter table (Markdown); no arguments."""
+    import sys
+
+    argv = sys.argv[1:] if argv is None else argv
+    if argv:
+        print("usage: python -m neuromech.params > docs/parameters.md (no arguments)", file=sys.stderr)
+        return 2
     print(markdown_table(), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -44,6 +44,7 @@ from eom.derive import CONTACT_FORCES, N_Q
 from eom.functions import body_functions, spd_solve
 from eom.params import N_BODY_PARAMS, total_mass
 from neuromech import clutch, contact, delay, fsm, metabolics, mtu, muscle, reflex
+from neuromech.checks import check_config_fields
 from neuromech.layout import Layout
 from neuromech.params import N_PARAMS, PARAM_NAMES
 
@@ -72,8 +73,6 @@ class SimConfig:
     delay_hip: float = 0.005
 
     def __post_init__(self):
-        from neuromech.outcome import check_config_fields
-
         check_config_fields(self)  # wrong types name their field
         if not (1e-5 <= self.dt <= 5e-3):
             raise ValueError(f"dt = {self.dt} s is outside the allowed range [1e-5, 5e-3] s")
