@@ -53,7 +53,8 @@ HUMAN_COT_BAND = (0.20, 0.24)
 MODEL_COLOUR, HUMAN_COLOUR = "tab:blue", "0.45"
 
 
-def _plt():
+def pyplot():
+    """``matplotlib.pyplot`` on the file-only Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -132,14 +133,14 @@ def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    _plt().close(fig)
+    pyplot().close(fig)
     return path
 
 
 def fig4_joints(model: Mapping[str, gait.CycleStats], path, title: str | None = None) -> Path:
     """Fig. 4: hip, knee and ankle angles (top) and torques (bottom) over the gait cycle,
     model mean ± SD over strides against the human mean ± SD, with R in each panel."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(11, 6.2), sharex=True)
     names = {"hip": ("hip flexion", "hip torque (+ = flexion)"), "knee": ("knee flexion", "knee torque (+ = flexion)"),
              "ankle": ("ankle dorsiflexion", "ankle torque (+ = dorsiflexion)")}
@@ -156,7 +157,7 @@ def fig4_joints(model: Mapping[str, gait.CycleStats], path, title: str | None = 
 def fig5_grf(model: Mapping[str, gait.CycleStats], path, title: str | None = None) -> Path:
     """Fig. 5: horizontal and vertical ground reaction force over the gait cycle, model mean ±
     SD against Winter's (1991) mean ± SD, with R in each panel."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharex=True)
     _cycle_panel(axes[0], "grf_x", model["grf_x"], "force (BW)", "horizontal GRF (+ = forward)")
     _cycle_panel(axes[1], "grf_y", model["grf_y"], "force (BW)", "vertical GRF")
@@ -172,7 +173,7 @@ def fig6_energy(model: Mapping[str, gait.CycleStats], path, title: str | None = 
     """Fig. 6: potential + kinetic, elastic and total (their sum) energy over the gait cycle,
     mean ± SD over strides.  Each curve is drawn relative to the minimum of its mean (the
     absolute level, mostly m g h, would hide the exchange)."""
-    plt = _plt()
+    plt = pyplot()
     ep, ek, eel = (model[k].cycles for k in ("E_potential", "E_kinetic", "E_elastic"))
     pct = model["E_potential"].pct
     curves = {"potential + kinetic": ep + ek, "elastic": eel, "total": ep + ek + eel}
@@ -197,7 +198,7 @@ def fig3_cot_r(panels: Sequence[tuple], path, human_cot: tuple[float, float] | N
     """Fig. 3: COT against mean R for the walkers in the speed band, one panel per
     participant.  ``panels``: ``(participant, cot (n,), mean_R (n,), optimum_index)`` each
     (index None: no optimum marked); ``human_cot``: the human COT band shaded (J/(N m))."""
-    plt = _plt()
+    plt = pyplot()
     n = len(panels)
     if n == 0:
         raise ValueError("no panels")

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from neuromech.figures import pyplot
 from neuromech.metrics import body_weight, valid_part
 from neuromech.outcome import Status
 from neuromech.reference_data import load_reference
@@ -23,11 +24,7 @@ __all__ = ["plot_run"]
 def plot_run(res: SimResult, path: Path) -> Path:
     """Figure of a run: joint angles (deg, data convention), vertical GRF (BW) and HAT pitch
     over time, with Winter's (1991) range (mean +- SD over the cycle) as a band."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     winter = load_reference("winter1991")
     status = res.status
     res = valid_part(res)

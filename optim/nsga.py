@@ -126,7 +126,7 @@ def _pickle_algorithm(algorithm) -> bytes:
         problem.elementwise_runner = runner
 
 
-def _initial_sampling(cfg: RunConfig, problem: WalkingProblem):
+def initial_sampling(cfg: RunConfig, problem: WalkingProblem):
     from pymoo.operators.sampling.rnd import FloatRandomSampling
 
     if not cfg.start:
@@ -185,7 +185,7 @@ def run(cfg: RunConfig, resume: bool = False, out=None, command: str | None = No
             algorithm.problem.spec = spec  # identical (checked), but re-bound to this process
             problem = algorithm.problem
         else:
-            algorithm = NSGA2(pop_size=cfg.pop_size, sampling=_initial_sampling(cfg, problem),
+            algorithm = NSGA2(pop_size=cfg.pop_size, sampling=initial_sampling(cfg, problem),
                               eliminate_duplicates=True)
             algorithm.setup(problem, termination=("n_gen", 10**9), seed=cfg.seed, verbose=False)
             state = {"generation": 0, "stall": 0, "front": [], "best_cv": None, "elapsed_s": 0.0, "n_eval": 0}

@@ -438,9 +438,9 @@ def participant_table(study: Study, name: str, title: str, columns: list[Col],
 
 def placeholder_png(path: str | Path, title: str, lines: Sequence[str]) -> Path:
     """A PNG that says why a figure could not be drawn (one line per participant)."""
-    from neuromech.figures import _plt
+    from neuromech.figures import pyplot
 
-    plt = _plt()
+    plt = pyplot()
     fig = plt.figure(figsize=(9, 1.2 + 0.28 * max(1, len(lines))))
     fig.text(0.02, 0.95, title, va="top", fontsize=12, weight="bold")
     fig.text(0.02, 0.95 - 0.5 / fig.get_figheight(), "\n".join(lines) or "(no participants)", va="top",

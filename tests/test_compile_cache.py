@@ -59,27 +59,38 @@ def test_changing_a_source_file_or_setting_rebuilds(cache, tmp_path):
 
 
 def test_two_processes_building_at_once_give_one_valid_entry(cache, tmp_path):
+    # a tiny function whose build takes a while (a sleep, not a big expression: the property is
+    # the lock, not the compiler); both processes meet at a barrier first, so the second one
+    # asks for the entry while the first is building it
     src = _src(tmp_path)
     log = tmp_path / "builds.log"
     script = textwrap.dedent(f"""
+        import sys, time
+        from pathlib import Path
         import casadi as ca, numpy as np
         from eom.compile import load_or_build
+        me, other = Path({str(tmp_path)!r}) / f"ready{{sys.argv[1]}}", Path({str(tmp_path)!r}) / f"ready{{sys.argv[2]}}"
+        me.touch()
+        t_end = time.monotonic() + 60
+        while not other.exists() and time.monotonic() < t_end:
+            time.sleep(0.005)
         def build():
             with open({str(log)!r}, "a") as fh:
                 fh.write("built\\n")
-            x = ca.SX.sym("x", 50)
-            y = x
-            for _ in range(200):
-                y = ca.sin(y) + ca.cos(2 * y)
-            return {{"f": ca.Function("race_f", [x], [y])}}
+            time.sleep(1.5)
+            x = ca.SX.sym("x", 3)
+            return {{"f": ca.Function("race_f", [x], [ca.sin(x) + ca.cos(2 * x)])}}
+        t0 = time.time()
         f = load_or_build("race", build, [{str(src)!r}], backend="c")["f"]
-        print(float(f(np.linspace(0, 1, 50))[7]))
+        print(t0, float(f(np.array([0.1, 0.2, 0.3]))[1]))
     """)
-    procs = [subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(i), str(1 - i)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for i in range(2)]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), [o[1] for o in outs]
-    assert outs[0][0] == outs[1][0]
+    (t0a, va), (t0b, vb) = (o[0].split() for o in outs)
+    assert abs(float(t0a) - float(t0b)) < 1.0  # both asked while the first build was running
+    assert va == vb and float(va) == pytest.approx(np.sin(0.2) + np.cos(0.4), rel=1e-12)
     assert log.read_text().count("built") == 1
     entries = [d for d in cache.iterdir() if d.is_dir()]
     assert len(entries) == 1 and (entries[0] / "meta.json").exists()

@@ -299,10 +299,10 @@ def test_seeded_start_with_sigma_perturbs_the_seed(tmp_path: Path) -> None:
     seed_file = tmp_path / "seed.json"
     seed_file.write_text(json.dumps({"APF_k": 250000.0, "hat_Kp": 2.5, "knee_ref": 0.5}))
     cfg = load_config(_config(tmp_path, start=["seed.json"], start_sigma=0.02, budget={"generations": 1}))
-    from optim.nsga import _initial_sampling
+    from optim.nsga import initial_sampling
 
     problem = WalkingProblem(ProblemSpec(participant="WBDS01"))
-    X = _initial_sampling(cfg, problem)
+    X = initial_sampling(cfg, problem)
     x0 = problem.encode_params({"APF_k": 250000.0, "hat_Kp": 2.5, "knee_ref": 0.5})
     assert X.shape == (cfg.pop_size, problem.n_var)
     np.testing.assert_array_equal(X[0], x0)

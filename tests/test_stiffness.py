@@ -394,14 +394,10 @@ def test_isometric_energy_formula():
 
 
 @pytest.mark.slow
-def test_on_a_real_simulation():
+def test_on_a_real_simulation(nominal_walk):
     """Whatever strides the current walker takes: extraction and solve run end to end."""
-    from neuromech.params import nominal_params
-    from neuromech.runner import simulate
-
-    res = simulate(nominal_params(), 10.0)
     try:
-        cycles = cycles_from_simulation(res)
+        cycles = cycles_from_simulation(nominal_walk)
     except ValueError as e:
         pytest.skip(f"walker takes no complete stride: {e}")
     rows = stiffness_table(cycles)["rows"]
