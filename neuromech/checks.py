@@ -43,9 +43,9 @@ CONFIG_LIMITS = {"dt": (1e-5, 5e-3), "substeps": (1, 1000), "n_record": (1, 1000
 
 
 def check_config_fields(cfg) -> None:
-    """The field checks of :func:`check_config` on any object with SimConfig's fields; meant to
+    """The field checks of :func:`neuromech.outcome.check_config` on any object with SimConfig's fields; meant to
     be called first thing in ``SimConfig.__post_init__`` so that ``SimConfig(dt="abc")`` names
-    ``dt`` too (``neuromech/walker.py`` imports it from :mod:`neuromech.outcome`, which re-exports it)."""
+    ``dt`` too (``neuromech/walker.py`` does)."""
     for f in ("dt", "delay_ankle", "delay_hip"):
         lo, hi = CONFIG_LIMITS[f]
         real_number(f"cfg.{f}", getattr(cfg, f), lo, hi, unit="s")

@@ -30,7 +30,7 @@ import numpy as np
 
 from eom.params import standing_hip_height
 from neuromech import mtu, muscle
-from neuromech.checks import CONFIG_LIMITS, check_config_fields, integer, real_number  # noqa: F401 (re-exported)
+from neuromech.checks import check_config_fields
 from neuromech.params import PARAM_NAMES
 
 

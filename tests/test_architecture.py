@@ -13,12 +13,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "neuromech"
 
-#: edges known to close a cycle, in files owned by another piece of work: walker.py still takes
-#: check_config_fields from neuromech.outcome (which imports the walker's layouts) instead of
-#: neuromech.checks
-KNOWN = {("neuromech.walker", "neuromech.outcome")}
-
-
 #: ``python -m neuromech.params`` prints the parameter table without a main(argv) (params.py is
 #: owned by another piece of work)
 NO_MAIN = {"neuromech.params"}
@@ -49,7 +43,7 @@ def _graph() -> dict[str, set[str]]:
 
 
 def test_imports_inside_the_package_have_no_cycles():
-    g = {m: {d for d in deps if (m, d) not in KNOWN} for m, deps in _graph().items()}
+    g = _graph()
     state: dict[str, int] = {}
     cycles = []
 

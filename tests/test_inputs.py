@@ -238,7 +238,9 @@ def test_validate_refuses_what_is_not_a_vector(bad):
 def test_validate_accepts_numeric_arrays_and_lists():
     p = nominal_params()
     assert np.array_equal(validate(list(p)), p)
-    assert validate(p.astype(np.float32)).dtype == float
+    # float32 rounds a value at its bound (prestim = STIM_MIN) outside it: take one inside
+    q = with_values(p, {"prestim": 0.02})
+    assert validate(q.astype(np.float32)).dtype == float
 
 
 @pytest.mark.parametrize("bad", WRONG_TYPES + [math.nan, math.inf])

@@ -23,8 +23,8 @@ WALKING = {"APF_f_max": 5200.12, "APF_l_opt": 0.0255813, "APF_k": 1198320.0, "HE
            "APF_F_thr": 1.67552, "APF_l_thr": 0.238908, "hat_Kp": 4.0774, "hat_Kd": 0.686163, "hat_ref": 0.203721,
            "thigh_Kp": 4.94237, "thigh_Kd": 0.0171868, "thigh_ref1": 0.873345, "thigh_retract": 0.940096,
            "ankle_Kp": 9.51987, "ankle_ref": 0.0607666, "knee_ref": 1.36908}
-#: a few values only: WBDS01 falls within the first second with them
-FEW = {"hat_Kp": 3.0, "APF_G_F": 2.0, "knee_ref": 0.9}
+#: a few values only: WBDS01 falls within 1.5 s with them (a weak trunk controller)
+FEW = {"hat_Kp": 0.5, "APF_G_F": 2.0, "knee_ref": 0.9}
 #: WBDS04: no results folder; WBDS05: an optimum.json out of bounds and no other file
 PARTICIPANTS = ("nominal", "WBDS01", "WBDS04", "WBDS05")
 
