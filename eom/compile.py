@@ -107,12 +107,41 @@ def compile_c(c_file: Path, lib_file: Path, cc: str, flags: Iterable[str] = CFLA
         raise CompilerError(f"C compilation failed: {' '.join(cmd)}\n{res.stderr}")
 
 
+#: CasADi's scalar helpers, made ``static inline`` in the generated C: as CasADi writes them they
+#: have external linkage, so in a ``-fPIC`` library every ``fmax``/``fmin``/``sq``/``sign`` of the
+#: step is a call through the PLT (and ``fmax``/``fmin`` a second call into libm): ~280 calls per
+#: walker step, ~15 % of its time.  ``fmax``/``fmin`` become the comparisons that x86-64 glibc's
+#: ``fmax``/``fmin`` make (``maxsd``/``minsd`` for ordered arguments, so the same result bit for bit,
+#: signed zeros included; the non-NaN argument if one is NaN, as C99 requires).
+_INLINE_HELPERS = (
+    ("\ncasadi_real casadi_fabs(", "\nstatic inline casadi_real casadi_fabs("),
+    ("\ncasadi_real casadi_fmax(", "\nstatic inline casadi_real casadi_fmax("),
+    ("\ncasadi_real casadi_fmin(", "\nstatic inline casadi_real casadi_fmin("),
+    ("\ncasadi_real casadi_sign(", "\nstatic inline casadi_real casadi_sign("),
+    ("\ncasadi_real casadi_sq(", "\nstatic inline casadi_real casadi_sq("),
+    ("\nvoid casadi_copy(", "\nstatic inline void casadi_copy("),
+    ("  return fmax(x, y);\n", "  return (x > y || y != y) ? x : y;\n"),
+    ("  return fmin(x, y);\n", "  return (x < y || y != y) ? x : y;\n"),
+)
+
+
+def _inline_helpers(c_file: Path) -> None:
+    """Apply :data:`_INLINE_HELPERS` to a generated file (helpers CasADi did not emit, or wrote
+    differently, are left as they are)."""
+    text = c_file.read_text()
+    for old, new in _INLINE_HELPERS:
+        text = text.replace(old, new, 1)
+    c_file.write_text(text)
+
+
 def generate_c(fns: dict[str, ca.Function], folder: Path, basename: str) -> Path:
-    """Write all functions into one C file ``folder/basename.c`` (plus a header)."""
+    """Write all functions into one C file ``folder/basename.c`` (plus a header), with CasADi's
+    scalar helpers inlined (:data:`_INLINE_HELPERS`)."""
     gen = ca.CodeGenerator(f"{basename}.c", {"with_header": True, "casadi_real": "double"})
     for f in fns.values():
         gen.add(f)
     gen.generate(str(folder) + os.sep)
+    _inline_helpers(folder / f"{basename}.c")
     return folder / f"{basename}.c"
 
 
