@@ -130,6 +130,7 @@ import casadi as ca
 import numpy as np
 
 from neuromech import metabolics, muscle
+from neuromech.metrics import EVENT_LOAD_BW, MIN_SWING
 
 #: The six clutch-spring units, in the order of :data:`neuromech.mtu.CLUTCH`.
 CLUTCH_UNITS: tuple[str, ...] = ("AD", "AKP", "KE", "KF", "KHP", "KHA")
@@ -505,9 +506,8 @@ def markdown(rows: Sequence[UnitResult]) -> str:
 # ----------------------------------------------------------------------------- extraction
 
 
-#: Gait events as in the reports (:mod:`neuromech.metrics`): a foot is loaded above this
-#: fraction of body weight, and an unloading shorter than ``MIN_SWING`` s is a bounce.
-EVENT_LOAD_BW, MIN_SWING = 0.05, 0.15
+# Gait events as in the reports: a foot is loaded above EVENT_LOAD_BW of body weight, and an
+# unloading shorter than MIN_SWING s is a bounce (neuromech.metrics, imported above)
 
 
 def _body(P: Mapping[str, float]) -> tuple[float, float]:
