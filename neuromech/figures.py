@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from neuromech import gait
+from neuromech.metrics import gait_events
 from neuromech.reference_data import load_reference
 
 JOINTS = ("hip", "knee", "ankle")
@@ -68,7 +69,6 @@ def cycle_data(res, strides=None, leg: str = "r", n: int = 101) -> dict[str, gai
     ``leg``, or (k, 2) start/end pairs; default: that leg's heel strikes from
     :func:`neuromech.metrics.gait_events`, at least two needed)."""
     from eom.params import total_mass
-    from neuromech.metrics import gait_events
     from neuromech.params import PARAM_NAMES
 
     if strides is None:

@@ -271,7 +271,7 @@ def check_initial_state(x: np.ndarray, p: np.ndarray, cfg, equilibrium: bool = T
     Hill muscle is in isometric equilibrium, ``|v_ce| <= EQUILIBRIUM_TOL v_max l_opt``.  The
     remaining checks of :class:`SampleChecker` apply to the first sample as well.
     """
-    from neuromech.walker import LEG_Q, LEGS, _hill_params, state_layout
+    from neuromech.walker import LEG_Q, LEGS, hill_params, state_layout
 
     L = state_layout(cfg)
     x = np.asarray(x, float)
@@ -286,7 +286,7 @@ def check_initial_state(x: np.ndarray, p: np.ndarray, cfg, equilibrium: bool = T
         for leg in LEGS:
             ang = q[LEG_Q[leg]]
             for k, u in enumerate(mtu.HILL):
-                hp = _hill_params(u.name, P)
+                hp = hill_params(u.name, P)
                 name = f"{u.name}_{leg}"
                 lce = float(x[L[f"lce_{leg}"].start + k])
                 act = float(x[L[f"act_{leg}"].start + k])

@@ -111,7 +111,7 @@ def initial_state(p: np.ndarray, cfg: SimConfig, speed: float = 1.3, stride_time
     isometric equilibrium with pre-stimulation."""
     from eom.body import load_body
     from eom.params import N_BODY_PARAMS
-    from neuromech.walker import _hill_params
+    from neuromech.walker import hill_params
 
     L = state_layout(cfg)
     x = np.zeros(L.size)
@@ -162,10 +162,10 @@ def initial_state(p: np.ndarray, cfg: SimConfig, speed: float = 1.3, stride_time
         x[L[f"anchor_{leg}"]] = cpos[4 * li: 4 * li + 4: 2]
         ang = q[LEG_Q[leg]]
         lce, act = [], []
-        units = [(P["prestim"], float(mtu.hill_mtu_length(u, ang, P)), _hill_params(u.name, P)) for u in mtu.HILL]
+        units = [(P["prestim"], float(mtu.hill_mtu_length(u, ang, P)), hill_params(u.name, P)) for u in mtu.HILL]
         lce_eq = muscle.isometric_fibre_lengths(units)
         for u, l_eq in zip(mtu.HILL, lce_eq):
-            hp = _hill_params(u.name, P)
+            hp = hill_params(u.name, P)
             lce.append(float(l_eq))
             act.append(P["prestim"])
             if u.name == "APF":  # steady soleus feedback histories: force and length now, no velocity

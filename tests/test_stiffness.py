@@ -280,7 +280,7 @@ def test_write_table_and_cli_usage_errors(tmp_path, capsys):
 
 
 class _FakeResult:
-    """Stand-in for neuromech.simulate.SimResult: recorded names, ``x(name)``, ``y(name)``."""
+    """Stand-in for neuromech.runner.SimResult: recorded names, ``x(name)``, ``y(name)``."""
 
     def __init__(self, t, p, xs, ys):
         self.t, self.p, self._x, self._y = t, p, xs, ys
