@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from neuromech.gait import as_signal, as_time, cycle_integrals
+from neuromech.params import nominal
 
 __all__ = [
     "G",
@@ -33,8 +34,8 @@ __all__ = [
     "feedback_contributions",
 ]
 
-#: gravitational acceleration used as default, m/s^2 (as in the body model, paper-numbers §2.1)
-G = 9.81
+#: gravitational acceleration used as default, m/s^2: the parameter table's g
+G = nominal("g")
 
 
 # ----------------------------------------------------------------------------- eq. (15)

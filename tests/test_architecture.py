@@ -13,11 +13,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "neuromech"
 
-#: ``python -m neuromech.params`` prints the parameter table without a main(argv) (params.py is
-#: owned by another piece of work)
-NO_MAIN = {"neuromech.params"}
-
-
 def _modules() -> dict[str, Path]:
     return {f"neuromech.{p.stem}": p for p in PACKAGE.glob("*.py") if p.stem != "__init__"}
 
@@ -70,7 +65,7 @@ def test_the_layers_point_down():
     for m in ("neuromech.metrics", "neuromech.measures", "neuromech.gait", "neuromech.runner"):
         assert not g[m] & {"neuromech.writers", "neuromech.plots", "neuromech.figures", "neuromech.simulate"}, m
     assert g["neuromech.gait"] == set()
-    assert g["neuromech.measures"] == {"neuromech.gait"}
+    assert g["neuromech.measures"] == {"neuromech.gait", "neuromech.params"}
     # the physics does not know the layer above it
     top = {"neuromech.runner", "neuromech.metrics", "neuromech.writers", "neuromech.plots", "neuromech.simulate",
            "neuromech.inputs"}
@@ -99,7 +94,7 @@ def test_every_python_m_entry_point_is_main_argv_returning_int():
     targets = set(scripts.values())
     for folder in ("eom", "neuromech", "optim", "studies"):
         for p in (ROOT / folder).glob("*.py"):
-            if 'if __name__ == "__main__":' in p.read_text() and f"{folder}.{p.stem}" not in NO_MAIN:
+            if 'if __name__ == "__main__":' in p.read_text():
                 targets.add(f"{folder}.{p.stem}:main")
     for t in sorted(targets):
         mod, fn = t.split(":")
