@@ -32,9 +32,9 @@ from neuromech.reference_data import load_reference
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
-__all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_SWING", "body_mass", "body_weight", "correlations", "energetics",
-           "gait_events", "json_ready", "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers",
-           "valid_part"]
+__all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_COT_DISTANCE", "MIN_SWING", "body_mass", "body_weight", "correlations",
+           "cost_of_transport", "energetics", "gait_events", "json_ready", "metabolic_energy", "steps", "summarize",
+           "touchdowns", "unit_powers", "valid_part"]
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
 MET_MODELS = {"krishnaswamy2011": ("state", "E_met_kr"), "umberger2003": ("output", "P_met_um"),
@@ -100,6 +100,24 @@ def metabolic_energy(res: SimResult, model: str, i0: int, i1: int) -> float:
     return float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(res.t[i0:i1 + 1])))
 
 
+#: the shortest hip travel (m) a cost of transport is computed over
+MIN_COT_DISTANCE = 0.1
+
+
+def cost_of_transport(res: SimResult, model: str, i0: int, i1: int) -> float:
+    """Net metabolic cost of transport (J/(N m)) of ``model`` (a key of MET_MODELS) between
+    samples i0 and i1: ``E_met / (M g d)``, eq. 13, with :func:`metabolic_energy` and ``d`` the
+    forward hip travel; ValueError if ``d`` is not above :data:`MIN_COT_DISTANCE`."""
+    x = res.x("x")
+    dist = float(x[i1] - x[i0])
+    if not (math.isfinite(dist) and dist > MIN_COT_DISTANCE):
+        raise ValueError(f"distance {dist:.3g} m analysed, at least {MIN_COT_DISTANCE:g} m needed")
+    weight = body_weight(res.p)
+    if not weight > 0:
+        raise ValueError(f"body weight {weight:.3g} N, must be positive")
+    return metabolic_energy(res, model, i0, i1) / (weight * dist)
+
+
 #: what a summary section may raise on a run too short or too broken to define it
 _UNDEFINED = (ValueError, ZeroDivisionError, FloatingPointError, IndexError, np.linalg.LinAlgError)
 
@@ -145,8 +163,6 @@ def summarize(res: SimResult) -> dict:
         out["undefined"] = undefined
         return json_ready(out)
     v = valid_part(res)
-    mass = body_mass(v.p)
-    g = float(v.p[PARAM_INDEX["g"]])
     x = v.x("x")
     out["distance_m"] = float(x[-1] - x[0])
     ev = section("gait_events", lambda: gait_events(v))
@@ -167,12 +183,12 @@ def summarize(res: SimResult) -> dict:
             undefined["speed_m_s"] = "fewer than two samples"
         i0, i1, dist = 0, len(v.t) - 1, out["distance_m"]
     cot = {}
+    far = math.isfinite(dist) and dist > MIN_COT_DISTANCE
     for name in MET_MODELS:
-        e = section(f"cot_{name}", lambda name=name: metabolic_energy(v, name, i0, i1))
-        ok = e is not None and math.isfinite(e) and math.isfinite(dist) and dist > 0.1 and mass * g > 0
-        cot[name] = e / (mass * g * dist) if ok else None
-    if not (math.isfinite(dist) and dist > 0.1):
-        undefined["cot_J_per_N_m"] = f"distance {dist:.3g} m analysed, at least 0.1 m needed"
+        c = section(f"cot_{name}", lambda name=name: cost_of_transport(v, name, i0, i1)) if far else None
+        cot[name] = c if c is not None and math.isfinite(c) else None
+    if not far:
+        undefined["cot_J_per_N_m"] = f"distance {dist:.3g} m analysed, at least {MIN_COT_DISTANCE:g} m needed"
     out["cot_J_per_N_m"] = cot
     if len(strides) >= 2:
         out["R"] = section("R", lambda: correlations(v, strides))
@@ -240,8 +256,7 @@ def energetics(res: SimResult, strides: np.ndarray) -> dict:
     compiled model (exact to the integrator; the 200 Hz records miss part of the spiky spring
     power); the energy transfer and the joint/COM works from the recorded samples.
     """
-    mass = body_mass(res.p)
-    weight = mass * float(res.p[PARAM_INDEX["g"]])
+    weight = body_weight(res.p)
     leg = float(standing_hip_height(_named(res.p)))
     mgl = weight * leg
     cycles = np.column_stack([strides[:-1], strides[1:]])

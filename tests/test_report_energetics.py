@@ -59,3 +59,19 @@ def test_metabolic_energy_paths_agree_for_the_papers_model(every_step):
     trap = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(r.t)))
     assert acc == pytest.approx(trap, rel=0.01)
     assert metrics.metabolic_energy(r, "umberger2003", 0, i1) > 0
+
+
+def test_cost_of_transport_of_the_summary_against_the_trapezoid_rule_on_recorded_power(nominal_walk):
+    """The one COT implementation (accumulated every step) against the former second one (the
+    trapezoid rule on the metabolic power recorded every 5 ms), over the summary's strides."""
+    r = nominal_walk
+    cot = metrics.summarize(r)["cot_J_per_N_m"]["krishnaswamy2011"]
+    hs = metrics.gait_events(r)["r"].heel_strike[2:]
+    i0, i1 = (int(np.searchsorted(r.t, t)) for t in (hs[0], hs[-1]))
+    assert cot == metrics.cost_of_transport(r, "krishnaswamy2011", i0, i1)
+    p = sum(r.y(n) for n in r.y_names if n.startswith("P_met_kr_"))
+    x = r.x("x")
+    trap = float(np.trapezoid(p[i0:i1 + 1], r.t[i0:i1 + 1])) / (metrics.body_weight(r.p) * (x[i1] - x[i0]))
+    assert cot == pytest.approx(trap, rel=0.01)
+    with pytest.raises(ValueError, match="distance"):
+        metrics.cost_of_transport(r, "krishnaswamy2011", i0, i0)
