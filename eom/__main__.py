@@ -11,7 +11,10 @@ import numpy as np
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eom", description=__doc__)
     ap.add_argument("--backend", default="auto", choices=("auto", "c", "vm"))
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
 
     t0 = time.perf_counter()
     from eom.body import load_body

@@ -402,7 +402,10 @@ def export_cli(export, prog: str, description: str, default_basename: str,
     ap.add_argument("--out", type=Path, required=True, help="output folder (created if needed)")
     ap.add_argument("--basename", default=default_basename,
                     help=f"C file basename and symbol prefix (default: {default_basename})")
-    a = ap.parse_args(argv)
+    try:
+        a = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
     for path in export(a.out, a.basename):
         print(path)
     return 0

@@ -218,32 +218,34 @@ def animate(res, out: str | Path, fps: float = 25.0, speed: float = 1.0, title: 
 
 
 def main(argv: list[str] | None = None) -> int:
-    from eom.participant import body_params, load_participant, participant_file
-
     ap = argparse.ArgumentParser(prog="python -m neuromech.animate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--participant", default="1", help="shipped participant number or a TOML file")
+    ap.add_argument("--participant", default="1", help="shipped participant number/name or a TOML file")
     ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
     ap.add_argument("--duration", type=float, default=5.0, help="simulated time, s")
     ap.add_argument("--out", required=True, help="output file, .gif or .mp4 (needs ffmpeg)")
     ap.add_argument("--fps", type=float, default=25.0, help="frames per second of the video")
     ap.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time")
-    args = ap.parse_args(argv)
-    from neuromech.inputs import load_params
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
+    from neuromech.inputs import load_params, load_participant
     from neuromech.runner import simulate
 
     try:
-        src = participant_file(int(args.participant)) if args.participant.isdigit() else Path(args.participant)
-        p = load_params(args.params, body_params(load_participant(src)))
-    except (ValueError, FileNotFoundError) as e:
-        ap.error(str(e))
+        p = load_params(args.params, load_participant(args.participant))
+    except ValueError as e:
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
     res = simulate(p, args.duration)
     outcome = getattr(res, "status", "fell" if res.fell else "completed")
     try:
         out = animate(res, args.out, args.fps, args.speed,
                       title=f"participant {args.participant}: {res.t_end:.2f} s, {outcome}")
     except (ValueError, RuntimeError) as e:
-        ap.error(str(e))
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
     print(f"wrote {out}")
     return 0
 

@@ -436,26 +436,27 @@ def export_result(res, out_dir: str | Path, name: str = "walker", fine: bool = F
 
 
 def main(argv: list[str] | None = None) -> int:
-    from eom.participant import body_params, load_participant, participant_file
-
     ap = argparse.ArgumentParser(prog="python -m neuromech.opensim_export", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--participant", default="1", help="shipped participant number or a TOML file")
+    ap.add_argument("--participant", default="1", help="shipped participant number/name or a TOML file")
     ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--name", default="walker", help="file name stem (default walker)")
     ap.add_argument("--every-step", action="store_true",
                     help="write every integrator step (default: the recorded samples, every 5 ms)")
-    args = ap.parse_args(argv)
-    from neuromech.inputs import load_params
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
+    from neuromech.inputs import load_params, load_participant
     from neuromech.runner import simulate
 
     try:
-        src = participant_file(int(args.participant)) if args.participant.isdigit() else Path(args.participant)
-        p = load_params(args.params, body_params(load_participant(src)))
-    except (ValueError, FileNotFoundError) as e:
-        ap.error(str(e))
+        p = load_params(args.params, load_participant(args.participant))
+    except ValueError as e:
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
     res = simulate(p, args.duration)
     paths = export_result(res, args.out, args.name, fine=args.every_step)
     status = f"{res.t_end:.2f} s" if res.completed else f"{res.status} at {res.t_end:.2f} s ({res.cause})"

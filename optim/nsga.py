@@ -305,7 +305,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", action="store_true", help="continue the run stored in the configuration's out folder")
     ap.add_argument("--results", default=None,
                     help="after the run, write optimum.json, front.csv, archive.csv, run.json into this folder")
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
     try:
         cfg = load_config(args.config)
         command = "python -m optim.nsga " + " ".join(argv if argv is not None else sys.argv[1:])

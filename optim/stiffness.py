@@ -660,17 +660,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--n", type=int, default=101, help="samples per mean cycle (0..100 %%)")
     ap.add_argument("--out", default=None, help="folder for stiffness_table.{csv,md,json}")
     ap.add_argument("--verbose", action="store_true", help="print Ipopt's log")
-    args = ap.parse_args(argv)
-    from pathlib import Path
-
-    from eom.participant import body_params, load_participant, participant_file
-    from neuromech.inputs import load_params
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
+    from neuromech.inputs import load_params, load_participant
     from neuromech.runner import simulate
 
     try:
-        src = args.participant
-        path = Path(src) if (src.endswith(".toml") or Path(src).exists()) else participant_file(src)
-        p = load_params(args.params, body_params(load_participant(path)))
+        p = load_params(args.params, load_participant(args.participant))
         if args.n < 5:
             raise ValueError(f"--n: need at least 5 samples, got {args.n}")
         res = simulate(p, args.duration)

@@ -105,7 +105,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--nsga-generations", type=int, default=30)
     ap.add_argument("--nsga-time", type=float, default=1800.0, help="NSGA-II budget per participant (s)")
     ap.add_argument("--only", choices=("cma", "nsga", "all"), default="all")
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
     names = [n for n in args.participants.split(",") if n]
     unknown = sorted(set(names) - set(PARTICIPANTS) - {"p01"})
     if unknown:

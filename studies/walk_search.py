@@ -200,7 +200,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--target", type=float, default=0.0, help="stop once the best cost is at or below this")
     ap.add_argument("--mech-weight", type=float, default=0.5, help="weight of the mechanism penalty m")
     ap.add_argument("--resume", action="store_true")
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bodies = args.bodies.split(",")

@@ -87,7 +87,7 @@ def test_public_api_names_what_a_user_calls_first():
         nm.no_such_name  # noqa: B018
 
 
-def test_every_python_m_entry_point_is_main_argv_returning_int():
+def test_every_python_m_entry_point_is_main_argv_returning_int(capsys):
     import importlib
 
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
@@ -102,6 +102,7 @@ def test_every_python_m_entry_point_is_main_argv_returning_int():
         sig = inspect.signature(f)
         assert list(sig.parameters)[:1] == ["argv"], t
         assert sig.return_annotation in (int, "int"), t
+        assert f(["--no-such-flag"]) == 2, t  # a usage error is a status, not SystemExit
 
 
 def test_console_scripts_are_named_after_what_they_do():
@@ -121,3 +122,15 @@ def test_the_readme_python_example_runs(tmp_path, monkeypatch):
     res = env["res"]
     assert res.status in {"completed", "fell", "blew_up", "infeasible_start", "timed_out"}
     assert {p.name for p in (tmp_path / "out" / "p01").iterdir()} == {"timeseries.csv", "summary.json", "run.png"}
+
+
+@pytest.mark.parametrize("module", ["neuromech.simulate", "neuromech.animate", "neuromech.opensim_export",
+                                    "optim.stiffness"])
+def test_entry_points_read_participants_alike_and_return_2_on_a_bad_one(module, tmp_path, capsys):
+    import importlib
+
+    main = importlib.import_module(module).main
+    assert main(["--participant", "WBDS99", "--out", str(tmp_path / "o.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "WBDS99" in err and "Traceback" not in err
+    assert main(["--no-such-flag"]) == 2
