@@ -25,7 +25,7 @@ def load_participant(which: int | str | Path):
     src = str(which)
     if not src.strip():
         raise ValueError("expected a shipped participant number or name (1, WBDS01) or a TOML file, got ''")
-    if isinstance(which, Path) or src.endswith(".toml") or "/" in src or Path(src).exists():
+    if isinstance(which, Path) or src.endswith(".toml") or "/" in src or Path(src).is_file():
         path = Path(src)
         if not path.exists():
             raise ValueError(f"{src}: no such file")

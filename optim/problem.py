@@ -178,14 +178,10 @@ def read_param_file(path: str | Path) -> dict[str, float]:
 def base_params(participant: str | None = None, fixed: dict[str, float] | None = None) -> np.ndarray:
     """The full parameter vector before the 28 optimised values are set: nominal values with the
     participant's body segments, overridden by ``fixed``; bounds checked."""
-    from eom.participant import body_params, load_participant, participant_file
-    from neuromech.params import nominal_params, validate, with_values
+    from neuromech.inputs import load_params, load_participant
+    from neuromech.params import validate, with_values
 
-    body = None
-    if participant is not None:
-        src = Path(participant) if str(participant).endswith(".toml") else participant_file(str(participant))
-        body = body_params(load_participant(src))
-    p = nominal_params(body)
+    p = load_params(None, None if participant is None else load_participant(participant))
     if fixed:
         p = with_values(p, dict(fixed))
     return validate(p)

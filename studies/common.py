@@ -46,12 +46,12 @@ def body_vector(name: str) -> np.ndarray:
     """Body parameters of a participant: a shipped name (``"WBDS01"``), a participant TOML, or
     ``"nominal"`` (the 80 kg nominal body, as the optimiser's configuration allows)."""
     from eom.params import nominal_body_params
-    from eom.participant import body_params, load_participant, participant_file
+    from eom.participant import body_params
+    from neuromech.inputs import load_participant
 
     if name == "nominal":
         return nominal_body_params()
-    path = Path(name) if name.endswith(".toml") else participant_file(name)
-    return body_params(load_participant(path))
+    return body_params(load_participant(name))
 
 
 @dataclass

@@ -67,12 +67,10 @@ def _body(name: str) -> np.ndarray | None:
         if name == "nominal":
             _BODIES[name] = None
         else:
-            from eom.participant import body_params, load_participant, participant_file
+            from eom.participant import body_params
+            from neuromech.inputs import load_participant
 
-            if name.startswith("p") and name[1:].isdigit():
-                src = participant_file(int(name[1:]))
-            else:
-                src = name if name.endswith(".toml") else participant_file(name)
+            src = int(name[1:]) if name.startswith("p") and name[1:].isdigit() else name
             _BODIES[name] = body_params(load_participant(src))
     return _BODIES[name]
 
