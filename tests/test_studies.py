@@ -1,5 +1,5 @@
 """studies/: every table and figure from a hand-built results folder (two participants, short
-re-simulations, one participant missing); tables equal neuromech.report.summarize of the same
+re-simulations, one participant missing); tables equal neuromech.metrics.summarize of the same
 simulation; missing and non-walking participants are n/a with their reason."""
 
 from __future__ import annotations
