@@ -44,10 +44,11 @@ __all__ = [
     "as_cycles",
 ]
 
-# ----------------------------------------------------------------------------- helpers
+# ----------------------------------------------------------------------------- input checks
 
 
 def as_signal(x, name: str) -> np.ndarray:
+    """``x`` as a 1-D float array, else ValueError naming ``name``."""
     a = np.asarray(x, dtype=float)
     if a.ndim != 1:
         raise ValueError(f"{name} must be 1-D, got shape {a.shape}")
@@ -55,6 +56,7 @@ def as_signal(x, name: str) -> np.ndarray:
 
 
 def as_time(t) -> np.ndarray:
+    """``t`` as a 1-D float array of at least two strictly increasing times, else ValueError."""
     t = as_signal(t, "t")
     if t.size < 2 or np.any(np.diff(t) <= 0):
         raise ValueError("t must have at least two strictly increasing samples")
