@@ -125,12 +125,30 @@ _INLINE_HELPERS = (
 )
 
 
+#: Every generated function also compiled for AVX (``target_clones``; the library picks the
+#: version for the CPU it runs on when it is loaded): the VEX encoding's three-operand arithmetic
+#: saves the register copies and spills of the long straight-line step, ~10 % of its time.  No
+#: FMA (not part of ``avx``), so the results are those of the baseline x86-64 code, bit for bit.
+#: GCC on x86-64 Linux only (``target_clones`` needs ifunc); elsewhere the macro is empty.
+_CLONES = """
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define NEUROMECH_CLONES __attribute__((target_clones("avx", "default")))
+#else
+#define NEUROMECH_CLONES
+#endif
+"""
+
+
 def _inline_helpers(c_file: Path) -> None:
-    """Apply :data:`_INLINE_HELPERS` to a generated file (helpers CasADi did not emit, or wrote
-    differently, are left as they are)."""
+    """Apply :data:`_INLINE_HELPERS` and :data:`_CLONES` to a generated file (helpers CasADi did
+    not emit, or wrote differently, are left as they are)."""
     text = c_file.read_text()
     for old, new in _INLINE_HELPERS:
         text = text.replace(old, new, 1)
+    first = text.find("\nstatic int casadi_f")
+    if first >= 0:
+        text = text[:first] + "\n" + _CLONES + text[first:].replace("\nstatic int casadi_f",
+                                                                    "\nNEUROMECH_CLONES static int casadi_f")
     c_file.write_text(text)
 
 

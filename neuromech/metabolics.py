@@ -90,9 +90,11 @@ def krishnaswamy_phi(v_short: Scalar) -> Scalar:
     """
     vp = ca.fmax(v_short, 0.0)
     vn = ca.fmin(v_short, 0.0)
-    shortening = 0.23 - 0.16 * ca.exp(-8.0 * vp)
-    lengthening = 0.01 - 0.11 * vn + 0.06 * ca.exp(23.0 * vn)
-    return _out(ca.if_else(v_short >= 0.0, shortening, lengthening))
+    short = v_short >= 0.0
+    e = ca.exp(ca.if_else(short, -8.0 * vp, 23.0 * vn))  # one exp: each branch's, on its own side
+    shortening = 0.23 - 0.16 * e
+    lengthening = 0.01 - 0.11 * vn + 0.06 * e
+    return _out(ca.if_else(short, shortening, lengthening))
 
 
 def krishnaswamy_power(act: Scalar, f_max: Scalar, v_max_mps: Scalar, v_ce: Scalar) -> Scalar:
