@@ -8,7 +8,8 @@ tree: this one, or ``git archive REV`` of the baseline in a temporary folder (it
 walker, from the shared content-addressed cache).  Rounds alternate between the trees and the
 best of ``--repeat`` rounds is kept, so a slow spell of a shared machine does not favour one of
 them.  Reported per tree: SX instructions of ``walker_step`` and of the chunk per step, and the
-time of a 20-s walk in compiled chunks at the default step; for this tree also with
+time of a 20-s walk in compiled chunks at the default step (called as a CasADi function, and
+through its function buffer as :func:`neuromech.simulate.simulate` does); for this tree also with
 ``-march=native``, at ``--dt 0.001`` and with one Python call per step.  The chunked runs step
 20 s whatever happens (no early stop at a fall), so the figures do not depend on how long the
 walker stays up.
@@ -78,6 +79,20 @@ def _worker(seconds: float, python_seconds: float, full: bool) -> dict:
                 X, _ = chunk(x, p)
                 x = np.array(X[:, -1]).ravel()
         out["times"][name] = _timed(run)
+        if name == "default":  # the chunk called through its function buffer, as simulate does
+            buf, trigger = chunk.buffer()
+            xa, pa = np.array(x0, float), np.tile(p, chunk.nnz_in(1) // p.size)
+            Xa, Ya = np.zeros(chunk.nnz_out(0)), np.zeros(chunk.nnz_out(1))
+            for i, a in enumerate((xa, pa)):
+                buf.set_arg(i, memoryview(a))
+            for i, a in enumerate((Xa, Ya)):
+                buf.set_res(i, memoryview(a))
+
+            def run_buffered(trigger=trigger, n=n, xa=xa, Xa=Xa, nx=x0.size, keep=(buf, pa, Ya)):
+                for _ in range(n):
+                    trigger()
+                    xa[:] = Xa[-nx:]
+            out["times"]["buffered"] = _timed(run_buffered)
     if full:
         step, x0 = cases["default"][1]["step"], initial_state(p, default)
         n_py = int(round(python_seconds / default.dt))
@@ -143,12 +158,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{label}: walker_step {r['instructions']} SX instructions"
               + (f", {per:.0f} per step with the recorded outputs" if per else ""))
         print(line("compiled chunks, default (dt 0.5 ms)", best[tree]["default"]))
+        print(line("the same, called through the function buffer (as neuromech.simulate does)",
+                   best[tree]["buffered"]))
     b = best["current"]
     print("this tree, other settings:")
     print(line("compiled chunks, NEUROMECH_CFLAGS='-O2 -march=native -fno-math-errno'", b["native"]))
     print(line("compiled chunks, --dt 0.001", b["dt1ms"], 1e-3))
     print(line(f"one Python call per step (dt 0.5 ms, from {args.python_seconds:.0f} s)", b["per_call"]))
-    print(f"speed-up at the default step, this tree / baseline: {best['baseline']['default'] / b['default']:.2f}x; "
+    print(f"speed-up at the default step, this tree / baseline: {best['baseline']['default'] / b['default']:.2f}x "
+          f"({best['baseline']['buffered'] / b['buffered']:.2f}x buffered); "
           f"chunked / per-call: {b['per_call'] / b['default']:.1f}x")
     return 0
 

@@ -614,25 +614,26 @@ def outputs(T: Terms):
 
 
 @lru_cache(maxsize=8)
-def _functions(cfg: SimConfig) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """``walker_step``, ``walker_outputs`` and ``walker_step_outputs`` (both at once: the outputs
-    at x share every term with the step from x), built from one set of terms."""
+def _functions(cfg: SimConfig) -> tuple[ca.Function, ca.Function]:
+    """``walker_step`` and ``walker_outputs``, built from one set of terms.
+
+    (Computing the recorded outputs inside the next sample's first step, from its own terms,
+    saves ~160 of ~6300 instructions per step but measured no faster, and its larger work vector
+    made calls with DM arguments slower: the chunk evaluates them on their own.)"""
     L = state_layout(cfg)
     x = ca.SX.sym("x", L.size)
     p = ca.SX.sym("p", N_PARAMS)
     T = terms(x, p, cfg)
-    x1, y = next_state(T), outputs(T)
-    step = ca.Function("walker_step", [x, p], [x1], ["x", "p"], ["x_next"], {"cse": True})
-    out = ca.Function("walker_outputs", [x, p], [y], ["x", "p"], ["y"], {"cse": True})
-    both = ca.Function("walker_step_outputs", [x, p], [x1, y], ["x", "p"], ["x_next", "y"], {"cse": True})
-    return step, out, both
+    step = ca.Function("walker_step", [x, p], [next_state(T)], ["x", "p"], ["x_next"], {"cse": True})
+    out = ca.Function("walker_outputs", [x, p], [outputs(T)], ["x", "p"], ["y"], {"cse": True})
+    return step, out
 
 
 def instructions_per_step(cfg: SimConfig) -> float:
-    """Scalar (SX) instructions a compiled chunk runs per step (:func:`chunk_functions`)."""
-    step, out, both = _functions(cfg)
-    n = cfg.substeps
-    return (both.n_instructions() + (n - 1) * step.n_instructions() + out.n_instructions() / cfg.n_record) / n
+    """Scalar (SX) instructions a compiled chunk runs per step (:func:`chunk_functions`): the
+    step and the recorded outputs' share."""
+    step, out = _functions(cfg)
+    return step.n_instructions() + out.n_instructions() / cfg.substeps
 
 
 def step_function(cfg: SimConfig) -> ca.Function:
@@ -669,25 +670,15 @@ def output_function(cfg: SimConfig) -> ca.Function:
 
 
 def chunk_functions(cfg: SimConfig) -> dict[str, ca.Function]:
-    """The functions compiled for a walker: one step, the outputs, and the chunk.
-
-    ``chunk(x0, p) -> (X, Y)``: the states after each of ``n_record`` samples of ``substeps``
-    steps and the outputs at them.  The outputs at the end of a sample are those at the start of
-    the next, where its first step computes them with the step's own terms
-    (``walker_step_outputs``); only the last sample's are computed on their own."""
-    step, out, both = _functions(cfg)
+    """The functions compiled for a walker: one step, the outputs, and the chunk."""
+    step = step_function(cfg)
+    out = output_function(cfg)
     L = state_layout(cfg)
     x = ca.MX.sym("x", L.size)
     p = ca.MX.sym("p", N_PARAMS)
-    x1, y0 = both(x, p)  # y0: the outputs at x, the start of the sample
-    n = cfg.substeps - 1
-    xn = step.fold(n)(x1, ca.repmat(p, 1, n)) if n > 1 else step(x1, p) if n == 1 else x1
-    sample = ca.Function("walker_sample", [x, p], [xn, y0], ["x", "p"], ["x_next", "y_start"])
-    acc = sample.mapaccum("walker_samples", cfg.n_record, [0], [0])
-    ps = ca.MX.sym("p", N_PARAMS, cfg.n_record)
-    X, Y0 = acc(x, ps)
-    Y = ca.horzcat(Y0[:, 1:], out(X[:, -1], ps[:, -1]))
-    chunk = ca.Function("walker_chunk", [x, ps], [X, Y], ["x", "p"], ["x_next", "y"])
+    xn = step.fold(cfg.substeps)(x, ca.repmat(p, 1, cfg.substeps)) if cfg.substeps > 1 else step(x, p)
+    sample = ca.Function("walker_sample", [x, p], [xn, out(xn, p)], ["x", "p"], ["x_next", "y"])
+    chunk = sample.mapaccum("walker_chunk", cfg.n_record, [0], [0])
     return {"step": step, "outputs": out, "chunk": chunk}
 
 
