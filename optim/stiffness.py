@@ -51,7 +51,7 @@ isometric clutch's energy
     E_iso = sum_i h (F_i / F_max) F_max v_max l_opt phi(0) = 0.07 v_max l_opt integral(F dt),
 
 which is what the walker integrates for a clutch unit (activation F/F_max at zero fibre
-velocity and l_opt; :meth:`neuromech.walker._Terms.metabolic_powers`).  ``E / E_iso`` is the
+velocity and l_opt; :func:`neuromech.walker.unit_metabolics`).  ``E / E_iso`` is the
 ratio of the unit's COT contribution (both share the denominator m g d).
 
 Engagement and release happen between samples.  At the slack sample next to a loaded one the

@@ -1,6 +1,6 @@
 """The golden trajectory of the shipped walker: the nominal parameter set (``nominal_params()``)
 on the nominal body, 2 s at the default step (0.5 ms), the state and the recorded outputs every
-0.1 s, from the start state of :func:`neuromech.simulate.initial_state`.
+0.1 s, from the start state of :func:`neuromech.runner.initial_state`.
 
 ``tests/test_golden.py`` compares a fresh run against ``tests/data/golden_nominal.npz`` to
 1e-12 (relative to each column's scale), so a restructuring of the step is shown to change
@@ -23,9 +23,9 @@ DURATION, EVERY = 2.0, 0.1
 
 def trajectory(x0: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """``t`` (s), ``X`` (state rows) and ``Y`` (output rows) every 0.1 s for 2 s, and ``x0``;
-    ``x0`` defaults to the start state of :func:`neuromech.simulate.initial_state`."""
+    ``x0`` defaults to the start state of :func:`neuromech.runner.initial_state`."""
     from neuromech.params import nominal_params
-    from neuromech.simulate import initial_state
+    from neuromech.runner import initial_state
     from neuromech.walker import SimConfig, load_walker
 
     cfg = SimConfig()

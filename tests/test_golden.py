@@ -25,7 +25,7 @@ def _close(a, b, what):
 
 def test_start_state_is_the_golden_one(golden):
     from neuromech.params import nominal_params
-    from neuromech.simulate import initial_state
+    from neuromech.runner import initial_state
     from neuromech.walker import SimConfig
 
     _close(initial_state(nominal_params(), SimConfig())[None, :], golden["x0"][None, :], "initial state")
