@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import casadi as ca
 
-from eom.derive import CONTACT_FORCES, N_Q
+from eom.derive import CONTACT_FORCES, COORDINATES, N_Q
 from eom.functions import body_functions, spd_solve
 from eom.params import N_BODY_PARAMS, total_mass
 from neuromech import clutch, contact, delay, fsm, metabolics, mtu, muscle, reflex
@@ -49,8 +49,10 @@ from neuromech.layout import Layout
 from neuromech.params import N_PARAMS, PARAM_NAMES
 
 LEGS = ("r", "l")
-LEG_Q = {"r": slice(3, 6), "l": slice(6, 9)}  # hip, knee, ankle of each leg in q
 JOINTS = ("hip", "knee", "ankle")  # order of a leg's joints in LEG_Q and in its torques
+#: hip, knee, ankle of each leg in q (:data:`eom.derive.COORDINATES`)
+LEG_Q = {leg: slice(COORDINATES.index(f"hip_{leg}"), COORDINATES.index(f"ankle_{leg}") + 1) for leg in LEGS}
+PITCH = COORDINATES.index("pitch")  # HAT pitch in q
 POINTS = ("heel", "ball")
 #: the body's contact points by name (``heel_r``, ...): index of the point's x in the body's
 #: ``contact_points`` and ``fext`` vectors (its y follows; :data:`eom.derive.CONTACT_FORCES`)
@@ -382,7 +384,7 @@ def terms(x, p, cfg: SimConfig) -> Terms:
     # with damping c and stiffness k adds (c + dt k) J^T J
     D = contact_damping(points, ca.jacobian(cvel, x)[:, L["qd"]], cfg.dt)
     thr = P["load_thr_bw"] * weight
-    pitch, pitch_rate = q[2], qd[2]
+    pitch, pitch_rate = q[PITCH], qd[PITCH]
     pitch_d = delay.delayed(S["buf_pitch"], pitch)
     pitch_rate_d = delay.delayed(S["buf_pitch_rate"], pitch_rate)
     legs = {}
@@ -545,7 +547,7 @@ def next_state(T: Terms):
     for leg in LEGS:
         lg = T.legs[leg]
         ev = lg.events
-        ki = LEG_Q[leg].start + 1
+        ki = COORDINATES.index(f"knee_{leg}")
         sm1 = next_machines(lg.machines, ev, qd[ki], qd1[ki], q1[ki], dt, P)
         new[f"fsm_{leg}"] = ca.vertcat(*sm1)
         new[f"loaded_{leg}"] = ca.vertcat(ev.loaded_next, ev.unloaded_time_next, ev.phase_time_next)
