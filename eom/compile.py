@@ -129,9 +129,9 @@ _INLINE_HELPERS = (
 #: version for the CPU it runs on when it is loaded): the VEX encoding's three-operand arithmetic
 #: saves the register copies and spills of the long straight-line step, ~10 % of its time.  No
 #: FMA (not part of ``avx``), so the results are those of the baseline x86-64 code, bit for bit.
-#: GCC on x86-64 Linux only (``target_clones`` needs ifunc); elsewhere the macro is empty.
+#: GCC on x86-64 Linux with glibc only (``target_clones`` needs ifunc); elsewhere the macro is empty.
 _CLONES = """
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__)
 #define NEUROMECH_CLONES __attribute__((target_clones("avx", "default")))
 #else
 #define NEUROMECH_CLONES

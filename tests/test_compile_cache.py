@@ -1,6 +1,8 @@
 """The compile cache: hits skip the build, any change rebuilds, concurrent builders do not
 corrupt it, and without a compiler the CasADi VM is used with a warning."""
 
+import ctypes
+import ctypes.util
 import json
 import subprocess
 import sys
@@ -145,3 +147,28 @@ def test_python_m_eom_builds_and_prints_the_body_summary():
     assert res.returncode == 0, res.stderr
     assert "forward_dynamics" in res.stdout and "External" in res.stdout
     assert "mass 80.00 kg" in res.stdout
+
+
+def test_generated_helpers_are_inline_and_fmax_fmin_keep_their_results(tmp_path):
+    # CasADi's scalar helpers are made static inline (no PLT call per fmax); the inline fmax/fmin
+    # give libm's results, signed zeros and NaN arguments included
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    f = ca.Function("mm", [x, y], [ca.fmax(x, y), ca.fmin(x, y), ca.sign(x), x ** 2])
+    c_file = cc.generate_c({"mm": f}, tmp_path, "mm")
+    text = c_file.read_text()
+    for helper in ("fmax", "fmin", "sign", "sq"):
+        assert f"static inline casadi_real casadi_{helper}(" in text
+    assert "return fmax(" not in text and "return fmin(" not in text
+    compiler = cc.find_compiler() or pytest.skip("no C compiler")
+    cc.compile_c(c_file, tmp_path / "libmm.so", compiler)
+    g = ca.external("mm", str(tmp_path / "libmm.so"))
+    libm = ctypes.CDLL(ctypes.util.find_library("m"))
+    for name in ("fmax", "fmin"):
+        getattr(libm, name).restype, getattr(libm, name).argtypes = ctypes.c_double, [ctypes.c_double] * 2
+    vals = [0.0, -0.0, 1.5, -2.0, np.inf, -np.inf, np.nan]
+    for a in vals:
+        for b in vals:
+            got = [float(v) for v in g(a, b)]
+            want = [libm.fmax(a, b), libm.fmin(a, b), -1.0 if a < 0 else 1.0 if a > 0 else a, a * a]
+            for u, v in zip(got, want):
+                assert (np.isnan(u) and np.isnan(v)) or (u == v and np.signbit(u) == np.signbit(v)), (a, b, got, want)
