@@ -570,7 +570,7 @@ def next_state(T: Terms):
     new["time"] = S["time"] + dt
     # only the paper's metabolic model is integrated every step; Umberger and Bhargava are
     # recorded outputs (their pow/exp terms would cost ~35 % of the step), integrated from
-    # the recorded samples by the trapezoid rule (neuromech.report)
+    # the recorded samples by the trapezoid rule (neuromech.metrics)
     kr = metabolic_powers(T, ("kr",)).kr
     mech = mechanical_powers(T)
     new["E_met_kr"] = S["E_met_kr"] + dt * ca.vertcat(*kr)

@@ -131,6 +131,7 @@ import numpy as np
 
 from neuromech import metabolics, muscle
 from neuromech.metrics import EVENT_LOAD_BW, MIN_SWING
+from neuromech.params import nominal
 
 #: The six clutch-spring units, in the order of :data:`neuromech.mtu.CLUTCH`.
 CLUTCH_UNITS: tuple[str, ...] = ("AD", "AKP", "KE", "KF", "KHP", "KHA")
@@ -482,7 +483,7 @@ def stiffness_table(cycles: Mapping[str, UnitCycle] | Sequence[UnitCycle], *, co
     if cot_total is not None and body_mass is not None and distance is not None:
         if all(r.success for r in rows):
             d_e = sum(r.energy_opt_J - r.energy_iso_J for r in rows)
-            cot_new = float(cot_total + legs * d_e / (body_mass * 9.81 * distance))
+            cot_new = float(cot_total + legs * d_e / (body_mass * nominal("g") * distance))
     return {"rows": rows, "cot_total": cot_total, "cot_reestimated": cot_new}
 
 
