@@ -202,43 +202,44 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
 
 
 #: Nominal values of the 28 optimisation parameters: a walker found by ``studies/walk_search.py``
-#: (CMA-ES; cost: the worse of several 20-s simulations -- nominal body and participant 1, initial
-#: speeds 1.25 and 1.4 m/s -- scoring falls by time walked, completed walks by the speed band
-#: 1.2-1.35 m/s, COT, R of the joint angles and the paper's mechanisms; runs s3 -> s4, about
-#: 9000 evaluations from the literature/assumed values, which fall after 1.2 s).  On the nominal
-#: body it walks 20 s and 40 s at 1.30 m/s, and also at dt = 0.25 and 0.1 ms; see the README,
-#: "State of the model", for what it does and does not reproduce.  The value each replaces is
-#: kept in the source string.  Full precision: the outcome of a walker is sensitive to the last
-#: digits.
+#: (CMA-ES; cost: the worse of several 20-s simulations -- initial speeds 1.25 and 1.4 m/s and a
+#: half-step (0.25 ms) run -- scoring falls by time walked, completed walks by the speed band
+#: 1.2-1.35 m/s, COT, R of the joint angles and the paper's mechanisms, weight 1: runs s3 -> s4
+#: (a length-driven-soleus walker) -> s6 (its soleus switched to force feedback, searched with the
+#: mechanism penalty) -> s7 (with the half-step check), about 11,000 evaluations in all from the
+#: literature/assumed values, which fall after 1.2 s).  On the nominal body it walks 20 s and
+#: 40 s at 1.32-1.33 m/s, also at dt = 0.25 and 0.1 ms; see the README, "State of the model".
+#: The value each replaces is kept in the source string.  Full precision: the outcome of a walker
+#: is sensitive to the last digits.
 TUNED: dict[str, float] = {
-    "APF_f_max": 2984.9970564357113,  # was 4000
-    "APF_l_opt": 0.04295978349445685,  # was 0.04
-    "APF_k": 561759.7336410576,  # was 384615
-    "HE_k": 210779.8078338571,  # was 288462
-    "HF_k": 50929.35309385659,  # was 500000
-    "AD_k": 42916.63064300451,  # was 100000
-    "AKP_k": 127016.97115061435,  # was 94100
-    "KE_k": 107005.60724211215,  # was 59800
-    "KF_k": 1701.1905339325788,  # was 13700
-    "KHP_k": 14389.75685371462,  # was 22900
-    "KHA_k": 26217.6724975213,  # was 12700
-    "lig_k": 53.385629676163326,  # was 280
-    "lig_angle": 0.17902113068633485,  # was 0
-    "APF_G_F": 2.8905550325128413,  # was 1.2
-    "APF_G_V": 3.350729558007262,  # was 0.5
-    "APF_G_L": 3.735482769678764,  # was 0.5
-    "APF_F_thr": 1.0788831481205543,  # was 0
-    "APF_l_thr": 0.22291935417678677,  # was 1
-    "hat_Kp": 3.921112260457287,  # was 1.91
-    "hat_Kd": 0.6133570034421865,  # was 0.2
-    "hat_ref": 0.15484141253511693,  # was 0.105
-    "thigh_Kp": 4.99990607838124,  # was 2
-    "thigh_Kd": 0.013579974205974583,  # was 0.3
-    "thigh_ref1": 0.9467923635989457,  # was 0.45
-    "thigh_retract": 0.9356771226487974,  # was 0.1
-    "ankle_Kp": 8.070471351530204,  # was 5
-    "ankle_ref": -0.14503829408347946,  # was 0
-    "knee_ref": 1.0090673832925303,  # was 0.6
+    "APF_f_max": 16572.834130971383,  # was 4000
+    "APF_l_opt": 0.02918946815646491,  # was 0.04
+    "APF_k": 263646.9001004852,  # was 384615
+    "HE_k": 345109.41338600754,  # was 288462
+    "HF_k": 87968.99936915762,  # was 500000
+    "AD_k": 24309.197102820835,  # was 100000
+    "AKP_k": 69672.74884118912,  # was 94100
+    "KE_k": 101602.82723050042,  # was 59800
+    "KF_k": 1370.281753169801,  # was 13700
+    "KHP_k": 29821.873329363454,  # was 22900
+    "KHA_k": 1348.1009335504114,  # was 12700
+    "lig_k": 67.99082659135549,  # was 280
+    "lig_angle": 0.038787999370124115,  # was 0
+    "APF_G_F": 4.2363048022726515,  # was 1.2
+    "APF_G_V": 2.360828452146534,  # was 0.5
+    "APF_G_L": 2.8322661543872796,  # was 0.5
+    "APF_F_thr": 0.0007387043681001564,  # was 0
+    "APF_l_thr": 0.630713701511341,  # was 1
+    "hat_Kp": 2.7036904088085483,  # was 1.91
+    "hat_Kd": 0.5558469464013424,  # was 0.2
+    "hat_ref": 0.10302872349623737,  # was 0.105
+    "thigh_Kp": 4.324895747914448,  # was 2
+    "thigh_Kd": 0.6243253958182651,  # was 0.3
+    "thigh_ref1": 0.5974900522662994,  # was 0.45
+    "thigh_retract": 0.9220419759178214,  # was 0.1
+    "ankle_Kp": 2.613406243258269,  # was 5
+    "ankle_ref": 0.0949308019702153,  # was 0
+    "knee_ref": 0.5915092506576192,  # was 0.6
 }
 _TUNED_NOTE = "found by the walk search (studies/walk_search.py) so the nominal body walks"
 

@@ -11,12 +11,3 @@ def nominal_walk():
 
     return simulate(nominal_params(), 20.0)
 
-
-@pytest.fixture(scope="session")
-def p01_walk():
-    """The nominal parameter set on participant 1's body, 20 s at the default step."""
-    from eom.participant import body_params, load_participant, participant_file
-    from neuromech.params import nominal_params
-    from neuromech.runner import simulate
-
-    return simulate(nominal_params(body_params(load_participant(participant_file(1)))), 20.0)
