@@ -239,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{ap.prog}: error: {e}", file=sys.stderr)
         return 2
     res = simulate(p, args.duration)
-    outcome = getattr(res, "status", "fell" if res.fell else "completed")
+    outcome = res.status
     try:
         out = animate(res, args.out, args.fps, args.speed,
                       title=f"participant {args.participant}: {res.t_end:.2f} s, {outcome}")

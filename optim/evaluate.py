@@ -7,10 +7,9 @@ and then reused: the compiled walker (``load_walker`` is memoised), the compiled
 (``load_body`` is memoised) and the parsed reference data (``load_reference`` is memoised);
 :func:`warm_up` does it up front so that a worker's first evaluation costs what the others do.
 
-Run status (``Metrics.status``): the simulation's own ``SimResult.status`` when it has one
-("completed", "fell", "blew_up", "infeasible_start", "timed_out"), else "fell"/"completed"
-from ``SimResult.fell``; "error" when the simulation or its summary raised (the message is the
-cause).  The evaluation backends add "timed_out" (a hung simulation, killed) and "crashed" (the
+Run status (``Metrics.status``): the simulation's own ``SimResult.status`` ("completed", "fell",
+"blew_up", "infeasible_start", "timed_out"); "error" when the simulation or its summary raised
+(the message is the cause).  The evaluation backends add "timed_out" (a hung simulation, killed) and "crashed" (the
 worker died on every retry), see :mod:`optim.backends`.
 """
 
@@ -81,7 +80,7 @@ def metrics_from_result(res, duration: float) -> Metrics:
     """:class:`Metrics` of a finished :class:`neuromech.runner.SimResult`."""
     from neuromech import metrics
 
-    status = str(getattr(res, "status", "fell" if res.fell else "completed"))
+    status = str(res.status)
     if status == "infeasible_start":
         return Metrics.failed(status, str(res.cause), duration)
     s = metrics.summarize(res)

@@ -111,7 +111,7 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     t_end = float(res.t_end)
     d = float(x[-1] - x[0])
     # anything but a completed run (fell, blew up, infeasible start, timed out) is a failure
-    fell = getattr(res, "status", "fell" if res.fell else "completed") != "completed" or not np.isfinite(d)
+    fell = not res.completed or not np.isfinite(d)
     P = dict(zip(PARAM_NAMES, p))
     mass = P["m_hat"] + 2 * (P["m_thigh"] + P["m_shank"] + P["m_foot"])
     if fell:
