@@ -8,6 +8,8 @@ into ankle state 1) to the next.  Percentages are of the gait cycle.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 #: the sequence each machine runs once per stride, from heel strike (Fig. 2)
@@ -121,3 +123,82 @@ def push_off(res, leg: str = "r") -> dict[str, float]:
     if not pf:
         raise ValueError("no stride with a soleus (ankle state 2) phase")
     return {"plantarflexion_rad": float(np.mean(pf)), "positive_work_J": float(np.mean(work))}
+
+
+def stance_knee(res, leg: str = "r") -> dict[str, float]:
+    """Loading-response knee flexion: the knee's peak flexion in 0-25 % of the cycle minus its
+    angle at heel strike (deg; Winter 1991: ~15 deg, from ~5 to ~20 deg), and the knee
+    extensor (KE) clutch's peak force in that interval (N), which that flexion loads."""
+    knee = np.degrees(_cycle_profile(res, res.x(f"knee_{leg}"), leg))
+    ke = _cycle_profile(res, res.y(f"force_KE_{leg}"), leg)
+    return {"flexion_deg": float(knee[:26].max() - knee[0]), "peak_pct": float(np.argmax(knee[:26])),
+            "ke_force_peak_N": float(ke[:31].max())}
+
+
+def stance_fraction(res, leg: str = "r") -> float:
+    """Mean fraction of the gait cycle from heel strike to toe off (ankle state 3 entry; human
+    walking at self-selected speed: ~0.60-0.62, Perry 1992)."""
+    a = _states(res, "ankle", leg)
+    hs = heel_strikes(res, leg)
+    fr = []
+    for s0, s1 in zip(hs[:-1], hs[1:]):
+        sw = np.flatnonzero(a[s0:s1] == 3)
+        if sw.size:
+            fr.append(sw[0] / (s1 - s0))
+    if not fr:
+        raise ValueError("no complete stride with a toe off")
+    return float(np.mean(fr))
+
+
+def mechanism_penalty(res, t_from: float) -> float:
+    """0 when the paper's gait cycle is there (after ``t_from``, both legs): every stride runs
+    the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force
+    below 0.05 F_max on average before 30 % of the cycle (penalty: 4 x the excess), its length
+    feedback below 0.05 on average in stance and its force feedback at least half of the reflex
+    stimulation (the paper, Section III-D; penalties: the excesses), push-off of
+    at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded within
+    30-65 % of the cycle (0.2).  Averaged over the legs; 2 where it cannot be measured."""
+    k = res.t >= t_from
+    h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
+    pen = []
+    try:
+        for leg in ("r", "l"):
+            n = len(heel_strikes(h, leg)) - 1
+            if n < 2:
+                return 2.0
+            sp = spurious_strides(h, leg)
+            p = max(sp.values()) / n
+            sol = soleus_feedback(h, leg)
+            p += 4.0 * max(0.0, sol["force_mean_before_30pct"] - 0.05)
+            p += max(0.0, sol["length_fb_mean"] - 0.05) + max(0.0, 0.5 - sol["force_fb_share"])
+            p += 0.0 if push_off(h, leg)["plantarflexion_rad"] >= 0.1 else 0.5
+            lig = ligament_engagement(h, leg)
+            p += 0.0 if lig["first_pct"] is not None and 30 <= lig["first_pct"] <= 65 else 0.2
+            pen.append(p)
+    except Exception:
+        return 2.0
+    return float(np.mean(pen))
+
+
+def shape_penalty(res, t_from: float) -> float:
+    """0 when the walk has the paper's and the human's stance shape (after ``t_from``, both
+    legs): the soleus force feedback peaks at 0.5-0.9 F_max (the paper: 0.65) within 40-60 %
+    of the cycle (50 %) (penalties: 2 x the shortfall or excess, 0.02 per % outside); the knee
+    flexes >= 10 deg in loading response (Winter 1991: ~15; 0.03 per deg short) and so loads the
+    knee-extensor clutch (>= 300 N; up to 0.2); stance lasts 58-64 % of the cycle (Perry 1992:
+    ~61 %; 5 x the distance outside).  Averaged over the legs; 2 where it cannot be measured."""
+    k = res.t >= t_from
+    h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
+    pen = []
+    try:
+        for leg in ("r", "l"):
+            sol = soleus_feedback(h, leg)
+            p = 2.0 * (max(0.0, 0.5 - sol["force_peak"]) + max(0.0, sol["force_peak"] - 0.9))
+            p += 0.02 * max(0.0, abs(sol["force_peak_pct"] - 50.0) - 10.0)
+            kn = stance_knee(h, leg)
+            p += 0.03 * max(0.0, 10.0 - kn["flexion_deg"]) + 0.2 * max(0.0, 1.0 - kn["ke_force_peak_N"] / 300.0)
+            p += 5.0 * max(0.0, abs(stance_fraction(h, leg) - 0.61) - 0.03)
+            pen.append(p)
+    except Exception:
+        return 2.0
+    return float(np.mean(pen))

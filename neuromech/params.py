@@ -38,9 +38,15 @@ _GH = "G&H (paper-numbers.md §2.2-2.8)"
 _EH = "Endo & Herr 2014 Section II-E bounds rule"
 
 
-def _k(name: str, nominal: float, desc: str, src: str) -> ParamSpec:
-    """A tendon stiffness, bounded 0.1-5x nominal as in the paper."""
-    return ParamSpec(name, "N/m", desc, nominal, 0.1 * nominal, 5.0 * nominal, src, optimised=True)
+def _k(name: str, nominal: float, desc: str, src: str, lower: float = 0.1) -> ParamSpec:
+    """A tendon stiffness, bounded 0.1-5x nominal as in the paper (``lower``: a lower bound
+    expanded by the paper's rule after a search reached it)."""
+    return ParamSpec(name, "N/m", desc, nominal, lower * nominal, 5.0 * nominal, src, optimised=True)
+
+
+#: the paper's rule (Section II-E): "when the optimization reached an extreme value, the bound was
+#: expanded and the optimization was rerun".  Bounds expanded so, after the walk search reached them
+_WIDENED = "; lower bound 0.01x (0.1x was reached by the walk search, run s7, expanded by " + _EH + ")"
 
 
 def _p(name, unit, desc, nominal, lower, upper, src, optimised=False) -> ParamSpec:
@@ -98,9 +104,9 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _k("AD_k", _est_k("AD"), "ankle dorsiflexor (tibialis anterior) tendon stiffness", _EST),
     _k("AKP_k", _est_k("AKP"), "ankle-knee posterior (gastrocnemius) tendon stiffness", _EST),
     _k("KE_k", _est_k("KE"), "knee extensor (vasti) tendon stiffness", _EST),
-    _k("KF_k", _est_k("KF"), "knee flexor (biceps femoris short head) tendon stiffness", _EST),
+    _k("KF_k", _est_k("KF"), "knee flexor (biceps femoris short head) tendon stiffness", _EST + _WIDENED, 0.01),
     _k("KHP_k", _est_k("KHP"), "knee-hip posterior (hamstrings) tendon stiffness", _EST),
-    _k("KHA_k", _est_k("KHA"), "knee-hip anterior (rectus femoris) tendon stiffness", _EST),
+    _k("KHA_k", _est_k("KHA"), "knee-hip anterior (rectus femoris) tendon stiffness", _EST + _WIDENED, 0.01),
     # maximum isometric force and fibre properties of the clutch units: only used for their
     # metabolic cost (activation = force / F_max at zero fibre velocity)
     _p("AD_f_max", "N", "ankle dorsiflexor F_max (metabolics)", 800.0, 50.0, 5000.0, _GH + " (TA)"),
@@ -159,7 +165,8 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("thigh_ref1", "rad", "thigh angle reference before max knee extension (forward +)", 0.45, -1.0, 1.5,
        "assumed: Winter 1991 peak thigh flexion", True),
     _p("thigh_retract", "rad", "swing retraction after max knee extension: reference thigh_ref1 - this", 0.1,
-       0.0, 1.0, "assumed; the paper's second reference angle, written as a difference so it is the smaller", True),
+       0.0, 1.5, "assumed; the paper's second reference angle, written as a difference so it is the smaller; "
+       "upper bound 1.5 (1.0 was nearly reached by the walk search, run s7, expanded by " + _EH + ")", True),
     # --- control: ankle in swing (low-gain PD torque) ------------------------------------
     _p("ankle_Kp", "N m/rad", "swing ankle PD stiffness", 5.0, 0.0, 50.0,
        "assumed; gain bound 0-50 N m/rad (the paper's 0-5 is for dimensionless gains)", True),

@@ -12,8 +12,11 @@ Cost of one simulation (lower is better; a fall always costs more than a complet
   ``3 + 2 (1 - t/T) + band(v) + 0.5 (1 - R)``
 * walked T s at speed v (over its second half), net COT c, mean R of the right leg's hip, knee
   and ankle angles against Winter 1991 (eq. 14, strides of the second half):
-  and :func:`mechanism_penalty` m (0 when the paper's gait cycle is there):
-  ``min(2.9, 5 band(v) + 0.1 c + 0.5 (1 - R) + w m)`` (``--mech-weight`` w, default 0.5)
+  and :func:`neuromech.mechanisms.mechanism_penalty` m (0 when the paper's gait cycle is there):
+  and optionally :func:`neuromech.mechanisms.shape_penalty` s (0 when the stance has the paper's soleus peak, the
+  human's loading-response knee flexion and stance fraction):
+  ``min(2.9, 5 band(v) + 0.1 c + 0.5 (1 - R) + w m + w_s s)`` (``--mech-weight`` w, default
+  0.5; ``--shape-weight`` w_s, default 0)
 
 with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  Parameters are searched in
 [0, 1] per bound, log-scaled where the upper bound is 10x the lower or more.  A checkpoint
@@ -34,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuromech import mechanisms as M
 from neuromech.params import ALL_PARAMS, OPTIMISED, PARAM_NAMES, nominal_params, with_values
 
 SPECS = [s for s in ALL_PARAMS if s.name in OPTIMISED]
@@ -92,7 +96,7 @@ def _r_mean(res, t_from: float) -> float:
     return r if np.isfinite(r) else 0.0
 
 
-MECH_WEIGHT = {"w": 0.5}  # weight of the mechanism penalty (--mech-weight), per process
+MECH_WEIGHT = {"w": 0.5, "shape": 0.0}  # weights of the mechanism and shape penalties, per process
 
 
 def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: float = 1.3) -> dict:
@@ -124,48 +128,17 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     e = sum(res.x(n) for n in res.x_names if n.startswith("E_met_kr_"))
     cot = float((e[-1] - e[half]) / (mass * P["g"] * (x[-1] - x[half]))) if x[-1] > x[half] else 10.0
     r_mean = _r_mean(res, res.t[half])
-    mech = mechanism_penalty(res, res.t[half])
-    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + 0.5 * (1.0 - r_mean) + MECH_WEIGHT["w"] * mech)
-    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech}
-
-
-def mechanism_penalty(res, t_from: float) -> float:
-    """0 when the paper's gait cycle is there (after ``t_from``, both legs): every stride runs
-    the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force
-    below 0.05 F_max on average before 30 % of the cycle (penalty: 4 x the excess), its length
-    feedback below 0.05 on average in stance and its force feedback at least half of the reflex
-    stimulation (the paper, Section III-D; penalties: the excesses), push-off of
-    at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded within
-    30-65 % of the cycle (0.2).  Averaged over the legs; 2 where it cannot be measured."""
-    import dataclasses
-
-    from neuromech import mechanisms as M
-
-    k = res.t >= t_from
-    h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
-    pen = []
-    try:
-        for leg in ("r", "l"):
-            n = len(M.heel_strikes(h, leg)) - 1
-            if n < 2:
-                return 2.0
-            sp = M.spurious_strides(h, leg)
-            p = max(sp.values()) / n
-            sol = M.soleus_feedback(h, leg)
-            p += 4.0 * max(0.0, sol["force_mean_before_30pct"] - 0.05)
-            p += max(0.0, sol["length_fb_mean"] - 0.05) + max(0.0, 0.5 - sol["force_fb_share"])
-            p += 0.0 if M.push_off(h, leg)["plantarflexion_rad"] >= 0.1 else 0.5
-            lig = M.ligament_engagement(h, leg)
-            p += 0.0 if lig["first_pct"] is not None and 30 <= lig["first_pct"] <= 65 else 0.2
-            pen.append(p)
-    except Exception:
-        return 2.0
-    return float(np.mean(pen))
+    mech = M.mechanism_penalty(res, res.t[half])
+    shape = M.shape_penalty(res, res.t[half]) if MECH_WEIGHT["shape"] > 0 else 0.0
+    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + 0.5 * (1.0 - r_mean) + MECH_WEIGHT["w"] * mech
+               + MECH_WEIGHT["shape"] * shape)
+    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech, "shape": shape}
 
 
 def evaluate(args) -> tuple[float, list]:
-    u, bodies, duration, robust_dt, speeds, mech_weight = args
+    u, bodies, duration, robust_dt, speeds, mech_weight, shape_weight = args
     MECH_WEIGHT["w"] = mech_weight
+    MECH_WEIGHT["shape"] = shape_weight
     values = dict(zip(OPTIMISED, from_unit(u)))
     runs = []
     for b in bodies:
@@ -197,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robust-speeds", default="1.3", help="initial speeds (m/s), comma separated")
     ap.add_argument("--target", type=float, default=0.0, help="stop once the best cost is at or below this")
     ap.add_argument("--mech-weight", type=float, default=0.5, help="weight of the mechanism penalty m")
+    ap.add_argument("--shape-weight", type=float, default=0.0,
+                    help="weight of the stance-shape penalty (soleus peak, stance knee, stance fraction)")
     ap.add_argument("--resume", action="store_true")
     try:
         args = ap.parse_args(argv)
@@ -225,8 +200,8 @@ def main(argv: list[str] | None = None) -> int:
     with get_context("spawn").Pool(args.workers) as pool:
         while es.countevals < args.evals and not es.stop() and best["cost"] > args.target:
             U = es.ask()
-            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, args.mech_weight)
-                                      for u in U])
+            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, args.mech_weight,
+                                       args.shape_weight) for u in U])
             costs = [c for c, _ in res]
             es.tell(U, costs)
             i = int(np.argmin(costs))
