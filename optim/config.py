@@ -17,6 +17,12 @@ Example ``run.toml`` (every key but ``out`` optional; relative paths are relativ
     start = "random"            # or a list of parameter JSON files seeding the first generation
     start_sigma = 0.0           # > 0: the rest of the first generation are Gaussian perturbations
                                 # of the seeds (SD in the [0, 1] search scale), not random
+    mechanism_max = 0.1         # optional mechanism constraint (absent: off, the paper's search):
+                                # a band walker whose mechanism measure m = mechanism_penalty +
+                                # shape_weight * shape_penalty (neuromech.mechanisms, second half of
+                                # the run) exceeds this (>= 0) is infeasible (optim/problem.py)
+    shape_weight = 0.0          # >= 0, weight of shape_penalty in m (default 0; m, its two parts
+                                # and so this weight are recorded even without mechanism_max)
 
     [budget]                    # the run stops at the first rule met
     stall_generations = 10      # the paper's rule: no new Pareto-optimal solution for this many
@@ -67,6 +73,8 @@ class RunConfig:
     start: tuple[Path, ...] = ()          # empty: random initial population
     start_sigma: float = 0.0              # > 0: perturbations of the seeds fill the first generation
     eval_delay_s: float = 0.0
+    mechanism_max: float | None = None    # None: no mechanism constraint (the paper's search)
+    shape_weight: float = 0.0
     budget: Budget = Budget()
     source: Path | None = None
 
@@ -77,7 +85,8 @@ class RunConfig:
 
 
 TOP_KEYS = ("participant", "out", "seed", "duration", "dt", "pop_size", "backend", "workers", "scheduler",
-            "timeout_s", "retries", "params", "start", "start_sigma", "eval_delay_s", "budget")
+            "timeout_s", "retries", "params", "start", "start_sigma", "eval_delay_s", "mechanism_max",
+            "shape_weight", "budget")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s")
 
 
@@ -92,7 +101,9 @@ def _float(name: str, v, lo: float, hi: float, lo_open: bool = False) -> float:
     ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and \
         (v > lo if lo_open else v >= lo) and v <= hi
     if not ok:
-        raise ConfigError(f"{name} = {v!r}: must be a number in {'(' if lo_open else '['}{lo}, {hi}]")
+        rng = f"a finite number {'>' if lo_open else '>='} {lo}" if hi == math.inf else \
+            f"a number in {'(' if lo_open else '['}{lo}, {hi}]"
+        raise ConfigError(f"{name} = {v!r}: must be {rng}")
     return float(v)
 
 
@@ -175,6 +186,9 @@ def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) 
             raise ConfigError("start_sigma > 0: allowed only with start = a list of parameter JSON files to perturb")
     if "eval_delay_s" in doc:
         kw["eval_delay_s"] = _float("eval_delay_s", doc["eval_delay_s"], 0.0, 60.0)
+    for name in ("mechanism_max", "shape_weight"):
+        if name in doc:
+            kw[name] = _float(name, doc[name], 0.0, math.inf)
     if "budget" in doc:
         b = doc["budget"]
         if not isinstance(b, dict):

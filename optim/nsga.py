@@ -15,10 +15,11 @@ Start: pymoo's random initial population (the paper's), or seeded: the design ve
 
 Stop (the first rule met, checked after each generation): the paper's rule, no new
 Pareto-optimal solution for ``budget.stall_generations`` generations -- "new" meaning a
-feasible (in-band walker) non-dominated individual of the population that was not in the
-previous generation's front; while no individual is feasible, a generation counts as new
-when the smallest constraint violation (the staged fall/band measure, :mod:`optim.problem`)
-falls -- or the generation, evaluation or wall-time budget.
+feasible (in-band walker; with ``mechanism_max`` also within the mechanism limit) non-dominated
+individual of the population that was not in the previous generation's front; while no
+individual is feasible, a generation counts as new when the smallest constraint violation (the
+staged fall/band/mechanism measure, :mod:`optim.problem`) falls -- or the generation, evaluation
+or wall-time budget.  The progress line's "in band" counts the feasible walkers.
 
 Reproducibility: the same seed and configuration give the same run bit for bit on every
 backend (evaluations are deterministic, results are placed by index, and pymoo draws all its
@@ -52,7 +53,7 @@ from optim.store import Store, x_hash
 def spec_of(cfg: RunConfig) -> ProblemSpec:
     fixed = tuple(sorted(read_param_file(cfg.params).items())) if cfg.params else ()
     return ProblemSpec(participant=cfg.participant, fixed=fixed, duration=cfg.duration, dt=cfg.dt,
-                       eval_delay_s=cfg.eval_delay_s)
+                       eval_delay_s=cfg.eval_delay_s, mechanism_max=cfg.mechanism_max, shape_weight=cfg.shape_weight)
 
 
 class StoreRunner:
@@ -210,9 +211,16 @@ def run(cfg: RunConfig, resume: bool = False, out=None, command: str | None = No
 
 
 def _spec_json(spec: ProblemSpec, cfg: RunConfig) -> dict:
-    return {"participant": spec.participant, "fixed": [list(f) for f in spec.fixed], "duration": spec.duration,
-            "dt": spec.dt, "band": list(spec.band), "seed": cfg.seed, "pop_size": cfg.pop_size,
-            "start": [str(s) for s in cfg.start], "eval_delay_s": spec.eval_delay_s}
+    """The stored problem a ``--resume`` must match.  The mechanism fields appear only when set,
+    so a run stored before they existed resumes under a configuration without them."""
+    d = {"participant": spec.participant, "fixed": [list(f) for f in spec.fixed], "duration": spec.duration,
+         "dt": spec.dt, "band": list(spec.band), "seed": cfg.seed, "pop_size": cfg.pop_size,
+         "start": [str(s) for s in cfg.start], "eval_delay_s": spec.eval_delay_s}
+    if spec.mechanism_max is not None:
+        d["mechanism_max"] = spec.mechanism_max
+    if spec.shape_weight:
+        d["shape_weight"] = spec.shape_weight
+    return d
 
 
 def _stop_reason(cfg: RunConfig, state: dict, session_t0: float, session_elapsed0: float) -> str | None:

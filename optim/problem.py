@@ -39,6 +39,27 @@ completed walks only (fallers feasible), starves the search: a feasible faller t
 every infeasible walker just outside the band, so a population of fallers throws away the
 first walkers it finds (``tests/test_optim_problem.py::test_walker_constraint_alone_drops_walkers``
 shows pymoo's survival doing exactly that).
+
+Optional mechanism constraint (``ProblemSpec.mechanism_max``, run configuration
+``mechanism_max``; off by default, and then every value above is unchanged): with the paper's
+objectives alone the search drifts from the paper's force-feedback-driven soleus to a length/
+velocity-driven one.  With ``mechanism_max`` set, a completed walk whose mechanism measure
+``m = mechanism_penalty + shape_weight * shape_penalty`` (:func:`optim.evaluate.mechanism_measure`,
+over the second half of the run) exceeds it violates the same constraint.  For a completed walk
+
+    a = v_err / (v_err + V_ERR_SCALE)                      (0 in the band)
+    b = e / (e + M_ERR_SCALE),  e = max(m - mechanism_max, 0)  (0 without mechanism_max;
+                                                            1 - 1e-9 when m is unmeasured)
+    G = min(a + b - a b, 1 - 1e-9)                         (= 1 - (1 - a)(1 - b))
+
+and fallers keep ``1 + fall term``.  So ``G = 0`` only for a conforming walk in the band; a band
+walker over the limit (``G = b``) and an out-of-band walker (``G = a``) both lie in (0, 1), after
+every conforming band walker and before every faller; a walk that is both out of the band and
+over the limit violates more than either part alone (``G > max(a, b)``), so it ranks after a
+conforming walk equally far from the band and after a band walker equally far over the limit
+(not after every band walker over the limit: a walk slightly off the band and slightly over the
+limit beats a band walk far over it).  Without ``mechanism_max``, ``b = 0`` and ``G = a``
+exactly, bit for bit the speed-only constraint.
 """
 
 from __future__ import annotations
@@ -65,6 +86,10 @@ V_REF = 1.25
 T_STEP = 0.55
 #: scale of the out-of-band speed error in the constraint (m/s)
 V_ERR_SCALE = 0.1
+#: scale of the mechanism measure's excess over ``mechanism_max`` in the constraint
+M_ERR_SCALE = 0.1
+#: the largest violation of a completed walk (fallers start at 1)
+MAX_WALK_VIOLATION = 1.0 - 1e-9
 #: statuses that earn no credit for time, distance and steps
 NO_CREDIT = ("blew_up", "infeasible_start", "timed_out", "error", "crashed")
 
@@ -97,19 +122,39 @@ def in_band(m: Metrics, band: tuple[float, float] = SPEED_BAND) -> bool:
     return m.completed and m.speed is not None and band[0] <= m.speed <= band[1]
 
 
-def constraint(m: Metrics, band: tuple[float, float] = SPEED_BAND) -> float:
-    """Staged speed-band constraint (``<= 0`` feasible, see module docstring)."""
-    if not m.completed:
-        return 1.0 + fall_term(m)
+def speed_violation(m: Metrics, band: tuple[float, float] = SPEED_BAND) -> float:
+    """``a`` of a completed walk: 0 in the band, ``v_err/(v_err + V_ERR_SCALE)`` outside it."""
     if m.speed is None or not math.isfinite(m.speed):
-        return 1.0 - 1e-9
+        return MAX_WALK_VIOLATION
     err = max(band[0] - m.speed, m.speed - band[1], 0.0)
     return err / (err + V_ERR_SCALE)
 
 
-def objectives(m: Metrics, band: tuple[float, float] = SPEED_BAND) -> tuple[np.ndarray, np.ndarray]:
+def mechanism_violation(m: Metrics, mechanism_max: float | None = None) -> float:
+    """``b`` of a completed walk: 0 without a limit or within it, else ``e/(e + M_ERR_SCALE)``
+    with ``e`` the mechanism measure's excess over ``mechanism_max``."""
+    if mechanism_max is None:
+        return 0.0
+    if m.mechanism is None or not math.isfinite(m.mechanism):
+        return MAX_WALK_VIOLATION
+    err = max(m.mechanism - mechanism_max, 0.0)
+    return err / (err + M_ERR_SCALE)
+
+
+def constraint(m: Metrics, band: tuple[float, float] = SPEED_BAND, mechanism_max: float | None = None) -> float:
+    """Staged speed-band (and optional mechanism) constraint (``<= 0`` feasible): ``1 + fall
+    term`` for a run that did not complete, else ``min(a + b - a b, 1 - 1e-9)`` with ``a``
+    :func:`speed_violation` and ``b`` :func:`mechanism_violation` (see module docstring)."""
+    if not m.completed:
+        return 1.0 + fall_term(m)
+    a, b = speed_violation(m, band), mechanism_violation(m, mechanism_max)
+    return min(a + b - a * b, MAX_WALK_VIOLATION)
+
+
+def objectives(m: Metrics, band: tuple[float, float] = SPEED_BAND,
+               mechanism_max: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(F, G)``: the two objectives and the one constraint value of ``m``."""
-    return np.array([cost_eq12(m), cost_eq14(m)]), np.array([constraint(m, band)])
+    return np.array([cost_eq12(m), cost_eq14(m)]), np.array([constraint(m, band, mechanism_max)])
 
 
 # ----------------------------------------------------------------------------- scaling
@@ -149,7 +194,9 @@ class ProblemSpec:
     ``participant``: a shipped name/number (``"WBDS01"``, ``"1"``), a TOML path, or None for
     the nominal 80 kg body.  ``fixed``: sorted ``(name, value)`` pairs overriding the nominal
     non-optimised values (from a parameter JSON).  ``duration`` (s) and ``dt`` (s) of each
-    simulation.  ``eval_delay_s`` (tests and demonstrations only): sleep added to each
+    simulation.  ``mechanism_max``: the optional mechanism constraint's limit (None: off) and
+    ``shape_weight`` the weight of the shape penalty in the mechanism measure (module
+    docstring).  ``eval_delay_s`` (tests and demonstrations only): sleep added to each
     evaluation.  ``fault``: test-only fault injection, see :func:`_inject_fault`.
     """
 
@@ -160,6 +207,8 @@ class ProblemSpec:
     band: tuple[float, float] = SPEED_BAND
     eval_delay_s: float = 0.0
     fault: tuple[tuple[str, object], ...] = field(default=())
+    mechanism_max: float | None = None
+    shape_weight: float = 0.0
 
 
 def read_param_file(path: str | Path) -> dict[str, float]:
@@ -247,8 +296,8 @@ def evaluate_point(spec: ProblemSpec, x: np.ndarray) -> dict:
     _inject_fault(spec, x)
     if spec.eval_delay_s > 0:
         time.sleep(spec.eval_delay_s)
-    m = evaluate(ctx.params(x), spec.duration, ctx.cfg)
-    F, G = objectives(m, spec.band)
+    m = evaluate(ctx.params(x), spec.duration, ctx.cfg, shape_weight=spec.shape_weight)
+    F, G = objectives(m, spec.band, spec.mechanism_max)
     return {"F": F, "G": G, "metrics": m.as_dict()}
 
 
@@ -256,13 +305,13 @@ def record_for_failure(spec: ProblemSpec, status: str, cause: str) -> dict:
     """What :func:`evaluate_point` would return for a run that never finished (timed out,
     crashed worker)."""
     m = Metrics.failed(status, cause, spec.duration)
-    F, G = objectives(m, spec.band)
+    F, G = objectives(m, spec.band, spec.mechanism_max)
     return {"F": F, "G": G, "metrics": m.as_dict()}
 
 
 class WalkingProblem(ElementwiseProblem):
     """pymoo problem: 28 variables (:class:`Scaling`), 2 objectives (eqs. 12, 14), 1 staged
-    speed-band constraint.  Works with any pymoo algorithm; with the default runner it
+    speed-band (and optional mechanism) constraint.  Works with any pymoo algorithm; with the default runner it
     evaluates in this process, or pass ``elementwise_runner`` (e.g. an :mod:`optim.backends`
     backend) to spread the evaluations."""
 

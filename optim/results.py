@@ -19,10 +19,17 @@ in every ``run.json``; pass ``human=(mean, sd, source)`` to use another value.
 * ``front.csv``: the Pareto front (non-dominated band walkers of the whole archive: f1 = COT,
   f2 = 1 - mean R) with their 28 parameter values;
 * ``archive.csv``: every band walker (generation, COT under the three models, R per joint,
-  mean R, speed), enough to redraw Fig. 3;
+  mean R, speed, and the mechanism measure m with its two parts, :func:`optim.evaluate.mechanism_measure`;
+  empty for rows stored before m was recorded), enough to redraw Fig. 3;
 * ``run.json``: commands, seed, generations, evaluations, wall time, stop reason, the human COT
   used, the optimum and how it was chosen, and its re-simulation at half the step and for twice
   the duration (:func:`robustness`).
+
+"Band walker" means a feasible evaluation (completed, constraint ``g <= 0``): with the run's
+optional ``mechanism_max`` (:mod:`optim.problem`) a walker in the speed band whose mechanism
+measure exceeds the limit is not one, so it is neither in the archive and front nor a candidate
+for the optimum; and the optimum's re-simulations must then keep m within the limit too
+(:func:`robust`).
 """
 
 from __future__ import annotations
@@ -43,11 +50,13 @@ HUMAN_NET_COT: tuple[float, float, str] = (
     "(Herr & Grabowski 2012, its ref. [9]) was not found")
 
 ARCHIVE_COLUMNS = ("generation", "idx", "speed", "cot_krishnaswamy2011", "cot_umberger2003", "cot_bhargava2004",
-                   "r_ankle", "r_knee", "r_hip", "r_mean", "f1", "f2", "steps", "distance")
+                   "r_ankle", "r_knee", "r_hip", "r_mean", "f1", "f2", "steps", "distance", "mechanism",
+                   "mechanism_penalty", "shape_penalty")
 
 
 def band_walkers(store: Store) -> list:
-    """Rows of every completed walk inside the speed band (constraint satisfied)."""
+    """Rows of every completed walk inside the speed band (constraint satisfied: with the run's
+    ``mechanism_max``, also within the mechanism limit)."""
     return store.evaluations("status = 'completed' AND g <= 0")
 
 
@@ -103,23 +112,33 @@ def ranked_candidates(rows, human: tuple[float, float, str] = HUMAN_NET_COT) -> 
     return inside + outside
 
 
-def robust(check: dict, band: tuple[float, float]) -> bool:
+def robust(check: dict, band: tuple[float, float], mechanism_max: float | None = None) -> bool:
     """A :func:`robustness` record that walked the whole time at half the step and for twice
-    the duration, at a speed inside ``band`` widened by 0.05 m/s."""
+    the duration, at a speed inside ``band`` widened by 0.05 m/s (and, with ``mechanism_max``,
+    with a mechanism measure within it)."""
     return all(c["status"] == "completed" and c["speed"] is not None
-               and band[0] - 0.05 <= c["speed"] <= band[1] + 0.05 for c in check.values())
+               and band[0] - 0.05 <= c["speed"] <= band[1] + 0.05
+               and (mechanism_max is None or (c.get("mechanism") is not None and c["mechanism"] <= mechanism_max))
+               for c in check.values())
+
+
+def stored_spec(store: Store):
+    """The :class:`optim.problem.ProblemSpec` of the run in ``store``."""
+    from optim.problem import ProblemSpec
+
+    s = store.get("spec")
+    return ProblemSpec(participant=s["participant"], fixed=tuple((k, v) for k, v in s["fixed"]),
+                       duration=s["duration"], dt=s["dt"], band=tuple(s["band"]),
+                       mechanism_max=s.get("mechanism_max"), shape_weight=s.get("shape_weight", 0.0))
 
 
 def optimum_params(store: Store, row) -> dict[str, float]:
     """``{name: value}`` of every non-body parameter of the evaluated ``row``."""
     from eom.params import BODY_PARAM_NAMES
     from neuromech.params import PARAM_NAMES
-    from optim.problem import Context, ProblemSpec
+    from optim.problem import Context
 
-    s = store.get("spec")
-    spec = ProblemSpec(participant=s["participant"], fixed=tuple((k, v) for k, v in s["fixed"]),
-                       duration=s["duration"], dt=s["dt"], band=tuple(s["band"]))
-    p = Context(spec).params(np.frombuffer(row["x"], dtype="<f8"))
+    p = Context(stored_spec(store)).params(np.frombuffer(row["x"], dtype="<f8"))
     return {n: float(v) for n, v in zip(PARAM_NAMES, p) if n not in BODY_PARAM_NAMES}
 
 
@@ -130,20 +149,18 @@ def robustness(store: Store, row, duration: float = 20.0) -> dict:
     from dataclasses import replace
 
     from optim.evaluate import evaluate
-    from optim.problem import Context, ProblemSpec
+    from optim.problem import Context
 
-    s = store.get("spec")
-    spec = ProblemSpec(participant=s["participant"], fixed=tuple((k, v) for k, v in s["fixed"]),
-                       duration=s["duration"], dt=s["dt"], band=tuple(s["band"]))
+    spec = stored_spec(store)
     ctx = Context(spec)
     p = ctx.params(np.frombuffer(row["x"], dtype="<f8"))
     half = replace(ctx.cfg, dt=ctx.cfg.dt / 2, substeps=ctx.cfg.substeps * 2)
     out = {}
     for name, cfg, dur in (("half_step", half, duration), ("double_duration", ctx.cfg, 2 * duration)):
-        m = evaluate(p, dur, cfg)
+        m = evaluate(p, dur, cfg, shape_weight=spec.shape_weight)
         out[name] = {"dt": cfg.dt, "duration": dur, "status": m.status, "cause": m.cause,
                      "time_walked": m.time_walked, "speed": m.speed, "cot_krishnaswamy2011": m.cot["krishnaswamy2011"],
-                     "r_mean": m.r_mean}
+                     "r_mean": m.r_mean, "mechanism": m.mechanism}
     return out
 
 
@@ -163,9 +180,9 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
     ``check``: re-simulate candidates at half the step and for twice the duration
     (:func:`robustness`, recorded in run.json; the half step compiles a walker once) and publish
     as the optimum the first of :func:`ranked_candidates` (at most ``max_checks`` tried) that
-    keeps walking in the band in both (:func:`robust`): a gait that exists only at one step or
-    only for 20 s is a numerical accident.  If none does, the paper's pick is kept and run.json
-    says so."""
+    keeps walking in the band in both (:func:`robust`; within the run's ``mechanism_max`` too):
+    a gait that exists only at one step or only for 20 s is a numerical accident.  If none
+    does, the paper's pick is kept and run.json says so."""
     results_dir = Path(results_dir)
     results_dir.mkdir(parents=True, exist_ok=True)
     store = Store(run_dir)
@@ -200,10 +217,11 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
             if check:
                 band = tuple(store.get("spec")["band"])
                 duration = float(store.get("spec")["duration"])
+                mech_max = store.get("spec").get("mechanism_max")
                 rejected = []
                 for cand in ranked_candidates(rows, human)[:max_checks]:
                     c = robustness(store, cand, duration)
-                    if robust(c, band):
+                    if robust(c, band, mech_max):
                         best, rob = cand, c
                         break
                     rejected.append({"generation": cand["generation"], "idx": cand["idx"],

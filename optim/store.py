@@ -7,7 +7,10 @@ Tables
                  generation, design vector (float64 bytes, exact) and parameter values (JSON,
                  the 28 optimised ones by name), objectives f1 (eq. 12) and f2 (eq. 14),
                  constraint g, status, cause, time walked, distance, steps, speed, COT per
-                 metabolic model, R per joint and mean R, wall time (s), attempts, session.
+                 metabolic model, R per joint and mean R, the mechanism measure and its two
+                 parts (:func:`optim.evaluate.mechanism_measure`; NULL for runs that did not
+                 complete, and in rows stored before these columns existed: a store without
+                 them gets them on opening), wall time (s), attempts, session.
 ``generations``  one row per finished generation: counts, best values, stall counter, elapsed
                  time, and its split: evaluation (backend), store writes, optimiser (pymoo's
                  selection and variation, stop rule, checkpoint).
@@ -48,6 +51,7 @@ CREATE TABLE IF NOT EXISTS evaluations (
     time_walked REAL, duration REAL, distance REAL, steps INTEGER, speed REAL, strides INTEGER,
     cot_krishnaswamy2011 REAL, cot_umberger2003 REAL, cot_bhargava2004 REAL,
     r_ankle REAL, r_knee REAL, r_hip REAL, r_mean REAL,
+    mechanism REAL, mechanism_penalty REAL, shape_penalty REAL,
     wall_s REAL, attempts INTEGER, session INTEGER, created REAL,
     UNIQUE (generation, idx)
 );
@@ -63,10 +67,12 @@ CREATE TABLE IF NOT EXISTS checkpoints (
 );
 """
 
+#: the mechanism measure's columns (added to stores written before they existed)
+MECHANISM_COLUMNS = ("mechanism", "mechanism_penalty", "shape_penalty")
 EVAL_COLUMNS = ("generation", "idx", "x_hash", "x", "params", "f1", "f2", "g", "status", "cause", "time_walked",
                 "duration", "distance", "steps", "speed", "strides", "cot_krishnaswamy2011", "cot_umberger2003",
-                "cot_bhargava2004", "r_ankle", "r_knee", "r_hip", "r_mean", "wall_s", "attempts", "session",
-                "created")
+                "cot_bhargava2004", "r_ankle", "r_knee", "r_hip", "r_mean", *MECHANISM_COLUMNS, "wall_s", "attempts",
+                "session", "created")
 
 
 def x_hash(x: np.ndarray) -> str:
@@ -87,6 +93,10 @@ class Store:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=NORMAL")
         self.db.executescript(_SCHEMA)
+        have = {r[1] for r in self.db.execute("PRAGMA table_info(evaluations)")}
+        for col in MECHANISM_COLUMNS:
+            if col not in have:
+                self.db.execute(f"ALTER TABLE evaluations ADD COLUMN {col} REAL")
         self.db.row_factory = sqlite3.Row
 
     def close(self) -> None:
@@ -111,7 +121,7 @@ class Store:
                float(rec["G"][0]), m["status"], m["cause"], m["time_walked"], m["duration"], m["distance"], m["steps"],
                m["speed"], m.get("strides", 0), cot.get("krishnaswamy2011"), cot.get("umberger2003"),
                cot.get("bhargava2004"), r.get("ankle"), r.get("knee"), r.get("hip"), m.get("r_mean"),
-               rec.get("wall_s"), rec.get("attempts", 1), session, time.time())
+               *(m.get(c) for c in MECHANISM_COLUMNS), rec.get("wall_s"), rec.get("attempts", 1), session, time.time())
         self.db.execute(f"INSERT OR IGNORE INTO evaluations ({', '.join(EVAL_COLUMNS)}) "
                         f"VALUES ({', '.join('?' * len(EVAL_COLUMNS))})", row)
 
@@ -168,7 +178,7 @@ def row_to_record(row: sqlite3.Row) -> dict:
         "duration": row["duration"], "distance": row["distance"], "steps": row["steps"], "speed": row["speed"],
         "cot": {m: row[f"cot_{m}"] for m in ("krishnaswamy2011", "umberger2003", "bhargava2004")},
         "r": {j: row[f"r_{j}"] for j in ("ankle", "knee", "hip")}, "r_mean": row["r_mean"],
-        "strides": row["strides"],
+        "strides": row["strides"], **{c: row[c] for c in MECHANISM_COLUMNS},
     }
     return {"F": np.array([row["f1"], row["f2"]]), "G": np.array([row["g"]]), "metrics": metrics,
             "wall_s": row["wall_s"], "attempts": row["attempts"]}
