@@ -226,19 +226,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="output file, .gif or .mp4 (needs ffmpeg)")
     ap.add_argument("--fps", type=float, default=25.0, help="frames per second of the video")
     ap.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time")
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:  # a usage error (2) or --help (0)
-        return int(e.code or 0)
-    from neuromech.inputs import load_params, load_participant
-    from neuromech.runner import simulate
+    from neuromech.inputs import simulate_from_cli
 
-    try:
-        p = load_params(args.params, load_participant(args.participant))
-    except ValueError as e:
-        print(f"{ap.prog}: error: {e}", file=sys.stderr)
-        return 2
-    res = simulate(p, args.duration)
+    run = simulate_from_cli(ap, argv)
+    if isinstance(run, int):
+        return run
+    args, res = run
     outcome = res.status
     try:
         out = animate(res, args.out, args.fps, args.speed,

@@ -1,18 +1,26 @@
 """Inputs of a run: a participant (shipped number or name, or a TOML file) and parameters (the
 nominal set on a body, overridden by a JSON file ``{"name": value, ...}``).  Every bad input
-raises ValueError naming what is wrong and what is allowed.
+raises ValueError naming what is wrong and what is allowed; :func:`simulate_from_cli` is the
+start every simulating command line shares (parse, load, report a bad input, simulate).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from neuromech.params import nominal_params, validate
 
-__all__ = ["load_params", "load_participant"]
+if TYPE_CHECKING:
+    from neuromech.runner import SimResult
+
+__all__ = ["load_params", "load_participant", "simulate_from_cli"]
 
 
 def load_participant(which: int | str | Path):
@@ -90,3 +98,30 @@ def load_params(path: str | Path | None, body=None) -> np.ndarray:
         except ValueError as e:
             raise ValueError(f"{path}: {e}") from None
     return validate(p)
+
+
+def simulate_from_cli(ap: argparse.ArgumentParser, argv: Sequence[str] | None,
+                      check: Callable[[argparse.Namespace], None] | None = None,
+                      ) -> tuple[argparse.Namespace, SimResult] | int:
+    """Parse ``argv`` with ``ap`` (which defines ``--participant``, ``--params`` and
+    ``--duration``), load the parameters (:func:`load_participant`, :func:`load_params`), run
+    ``check(args)`` (raising ValueError on a bad argument), then simulate ``--duration`` s.
+
+    Returns ``(args, result)``, or the exit status: argparse's (0 after ``--help``, 2 on a
+    usage error), or 2 after a ValueError of the inputs or ``check``, printed on stderr as one
+    line ``<prog>: error: <message>``.  Errors of the simulation itself propagate.
+    """
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # a usage error (2) or --help (0)
+        return int(e.code or 0)
+    from neuromech.runner import simulate
+
+    try:
+        p = load_params(args.params, load_participant(args.participant))
+        if check is not None:
+            check(args)
+    except ValueError as e:
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
+    return args, simulate(p, args.duration)

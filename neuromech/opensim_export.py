@@ -445,19 +445,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--name", default="walker", help="file name stem (default walker)")
     ap.add_argument("--every-step", action="store_true",
                     help="write every integrator step (default: the recorded samples, every 5 ms)")
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:  # a usage error (2) or --help (0)
-        return int(e.code or 0)
-    from neuromech.inputs import load_params, load_participant
-    from neuromech.runner import simulate
+    from neuromech.inputs import simulate_from_cli
 
-    try:
-        p = load_params(args.params, load_participant(args.participant))
-    except ValueError as e:
-        print(f"{ap.prog}: error: {e}", file=sys.stderr)
-        return 2
-    res = simulate(p, args.duration)
+    run = simulate_from_cli(ap, argv)
+    if isinstance(run, int):
+        return run
+    args, res = run
     paths = export_result(res, args.out, args.name, fine=args.every_step)
     status = f"{res.t_end:.2f} s" if res.completed else f"{res.status} at {res.t_end:.2f} s ({res.cause})"
     print(f"simulated {status}; wrote " + ", ".join(str(v) for v in paths.values()))

@@ -661,18 +661,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--n", type=int, default=101, help="samples per mean cycle (0..100 %%)")
     ap.add_argument("--out", default=None, help="folder for stiffness_table.{csv,md,json}")
     ap.add_argument("--verbose", action="store_true", help="print Ipopt's log")
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:  # a usage error (2) or --help (0)
-        return int(e.code or 0)
-    from neuromech.inputs import load_params, load_participant
-    from neuromech.runner import simulate
+    from neuromech.inputs import simulate_from_cli
 
-    try:
-        p = load_params(args.params, load_participant(args.participant))
-        if args.n < 5:
-            raise ValueError(f"--n: need at least 5 samples, got {args.n}")
-        res = simulate(p, args.duration)
+    def check(a: argparse.Namespace) -> None:
+        if a.n < 5:
+            raise ValueError(f"--n: need at least 5 samples, got {a.n}")
+
+    try:  # the simulation's and the extraction's errors are usage errors too
+        run = simulate_from_cli(ap, argv, check)
+        if isinstance(run, int):
+            return run
+        args, res = run
         tab = table_from_simulation(res, leg=args.leg, n=args.n, verbose=args.verbose)
     except (ValueError, FileNotFoundError, OSError) as e:
         print(f"{ap.prog}: error: {e}", file=sys.stderr)

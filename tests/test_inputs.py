@@ -155,6 +155,49 @@ def test_help_exits_zero(capsys):
     assert "--participant" in capsys.readouterr().out
 
 
+def _cli_parser():
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="prog")
+    ap.add_argument("--participant", default="1")
+    ap.add_argument("--params", default=None)
+    ap.add_argument("--duration", type=float, default=1.0)
+    return ap
+
+
+def test_simulate_from_cli_simulates_the_loaded_parameters_for_the_duration(monkeypatch):
+    from neuromech.inputs import load_params, load_participant, simulate_from_cli
+
+    calls = []
+    monkeypatch.setattr(runner, "simulate", lambda p, duration: calls.append((p, duration)) or "run")
+    args, res = simulate_from_cli(_cli_parser(), ["--participant", "WBDS04", "--duration", "0.5"])
+    assert res == "run" and args.participant == "WBDS04" and len(calls) == 1
+    np.testing.assert_array_equal(calls[0][0], load_params(None, load_participant("WBDS04")))
+    assert calls[0][1] == 0.5
+
+
+def test_simulate_from_cli_returns_status_2_and_one_line_on_a_bad_input_without_simulating(tmp_path, capsys,
+                                                                                            monkeypatch):
+    from neuromech.inputs import simulate_from_cli
+
+    def refuse(*a, **k):
+        raise AssertionError("simulate was called for a usage error")
+
+    def check(args):
+        raise ValueError("--x: not allowed")
+
+    monkeypatch.setattr(runner, "simulate", refuse)
+    bad = tmp_path / "p.json"
+    bad.write_text('{"no_such_name": 1}')
+    for argv, c, word in ((["--params", str(bad)], None, "no_such_name"),
+                          (["--participant", "WBDS99"], None, "WBDS99"), ([], check, "--x: not allowed")):
+        assert simulate_from_cli(_cli_parser(), argv, c) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("prog: error: ") and word in lines[0], lines
+    assert simulate_from_cli(_cli_parser(), ["--no-such-flag"]) == 2
+    assert simulate_from_cli(_cli_parser(), ["--help"]) == 0
+
+
 # --- outputs ---------------------------------------------------------------------------------
 
 def _files(folder):
