@@ -5,9 +5,9 @@ reference data, energetics (Table III, efficiencies, recovery, soleus feedback),
 
 Gait events come from the recorded ground forces (:func:`neuromech.gait.detect_events`
 with the model's load threshold).  Steady state: when at least five right heel strikes exist,
-the first two are skipped.  R (eq. 14) compares the right leg's stride-averaged curves with
-Winter (1991) for angles and GRF and with Dorschky et al. (2019) P01 for joint moments
-(model torque tau = -extensor moment, see :mod:`neuromech.reference_data`).
+the first two are skipped (:func:`analysed_strides`).  R (eq. 14) compares the right leg's
+stride-averaged curves with Winter (1991) for angles and GRF and with Dorschky et al. (2019)
+P01 for joint moments (model torque tau = -extensor moment, see :mod:`neuromech.reference_data`).
 
 One implementation of each measure: the cost of transport (eq. 13) and the fibre and elastic
 works of Table III come from the accumulators the compiled step integrates every step
@@ -32,9 +32,9 @@ from neuromech.reference_data import load_reference
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
-__all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_COT_DISTANCE", "MIN_SWING", "body_mass", "body_weight", "correlations",
-           "cost_of_transport", "energetics", "gait_events", "json_ready", "metabolic_energy", "steps", "summarize",
-           "touchdowns", "unit_powers", "valid_part"]
+__all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_COT_DISTANCE", "MIN_SWING", "analysed_strides", "body_mass",
+           "body_weight", "correlations", "cost_of_transport", "energetics", "gait_events", "json_ready",
+           "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers", "valid_part"]
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
 MET_MODELS = {"krishnaswamy2011": ("state", "E_met_kr"), "umberger2003": ("output", "P_met_um"),
@@ -79,6 +79,12 @@ def touchdowns(res: SimResult, min_swing: float = MIN_SWING, load_bw: float = EV
     """``(time, leg)`` of every heel strike of either foot (see :func:`gait_events`), sorted."""
     ev = gait_events(res, min_swing, load_bw)
     return sorted((float(t), leg) for leg, e in ev.items() for t in e.heel_strike)
+
+
+def analysed_strides(heel_strikes: np.ndarray) -> np.ndarray:
+    """The heel strikes (times, s) that bound the strides a summary analyses: all of them, but
+    with the first two skipped (the start-up) when there are at least five."""
+    return heel_strikes[2:] if len(heel_strikes) >= 5 else heel_strikes
 
 
 def steps(res: SimResult, min_swing: float = MIN_SWING) -> int:
@@ -168,7 +174,7 @@ def summarize(res: SimResult) -> dict:
     ev = section("gait_events", lambda: gait_events(v))
     hs_r, hs_l = (np.empty(0), np.empty(0)) if ev is None else (ev["r"].heel_strike, ev["l"].heel_strike)
     out.update(heel_strikes_right=len(hs_r), heel_strikes_left=len(hs_l))
-    strides = hs_r[2:] if len(hs_r) >= 5 else hs_r
+    strides = analysed_strides(hs_r)
     gs = section("gait", lambda: gait.gait_summary(v.t, x, strides, hs_l)) if len(strides) >= 2 else None
     if gs is not None:
         out.update(speed_m_s=gs.speed, step_length_m=gs.step_length, stride_time_s=gs.stride_time,

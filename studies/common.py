@@ -452,15 +452,6 @@ def placeholder_png(path: str | Path, title: str, lines: Sequence[str]) -> Path:
     return path
 
 
-def analysed_strides(res) -> np.ndarray:
-    """The right heel strikes :func:`neuromech.metrics.summarize` analyses (the first two skipped
-    when there are at least five), on the samples it uses (:func:`neuromech.metrics.valid_part`)."""
-    from neuromech.metrics import gait_events, valid_part
-
-    hs = gait_events(valid_part(res))["r"].heel_strike
-    return hs[2:] if len(hs) >= 5 else hs
-
-
 def cycles(e: Entry, study: Study | None = None) -> tuple[dict | None, str | None]:
     """``(cycle statistics of neuromech.figures.cycle_data, reason)`` over the analysed strides
     (cached in ``study`` when given)."""
@@ -469,12 +460,13 @@ def cycles(e: Entry, study: Study | None = None) -> tuple[dict | None, str | Non
     if study is not None:
         return study.cached(f"cycles:{e.name}", lambda: cycles(e))
     from neuromech.figures import cycle_data
-    from neuromech.metrics import valid_part
+    from neuromech.metrics import analysed_strides, gait_events, valid_part
 
-    hs = analysed_strides(e.res)
+    v = valid_part(e.res)  # the samples and right heel strikes summarize analyses
+    hs = analysed_strides(gait_events(v)["r"].heel_strike)
     if len(hs) < 2:
         return None, f"{len(hs)} right heel strike(s) analysed, a gait cycle needs two"
-    return cycle_data(valid_part(e.res), hs), None
+    return cycle_data(v, hs), None
 
 
 # ----------------------------------------------------------------------------- command line

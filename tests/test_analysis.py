@@ -416,3 +416,13 @@ def test_detect_events_min_swing_merges_bounces_into_one_contact():
     assert len(raw.heel_strike) == 3 and len(raw.toe_off) == 2
     np.testing.assert_allclose(merged.heel_strike, [0.2, 1.4], atol=2e-3)
     np.testing.assert_allclose(merged.toe_off, [0.9], atol=2e-3)
+
+
+def test_analysed_strides_skip_the_first_two_heel_strikes_from_five_on():
+    from neuromech.metrics import analysed_strides
+
+    hs = np.arange(8) * 1.1
+    for n in range(5):
+        np.testing.assert_array_equal(analysed_strides(hs[:n]), hs[:n])
+    for n in range(5, 9):
+        np.testing.assert_array_equal(analysed_strides(hs[:n]), hs[2:n])
