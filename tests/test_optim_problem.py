@@ -1,5 +1,6 @@
 """The search problem: eq. 12 ordering, eq. 14, the staged speed-band constraint (and why the
-constraint on walkers alone starves the search), the parameter scaling, the evaluation."""
+constraint on walkers alone starves the search), the optional mechanism constraint, the
+parameter scaling, the evaluation."""
 
 import math
 
@@ -24,11 +25,11 @@ from optim.problem import (
 T = 20.0
 
 
-def walk(cot=0.3, speed=1.3, r=0.9, status="completed", t=T, d=26.0, n=36) -> Metrics:
+def walk(cot=0.3, speed=1.3, r=0.9, status="completed", t=T, d=26.0, n=36, mechanism=None) -> Metrics:
     return Metrics(status=status, cause="completed" if status == "completed" else "hip too low", time_walked=t,
                    duration=T, distance=d, steps=n, speed=speed,
                    cot=dict(zip(MET_MODELS, (cot, cot, cot))), r=dict.fromkeys(JOINTS, r),
-                   r_mean=None if r is None else r, strides=8)
+                   r_mean=None if r is None else r, strides=8, mechanism=mechanism)
 
 
 def test_any_fall_costs_more_than_any_completed_walk() -> None:
@@ -146,3 +147,115 @@ def test_metrics_are_the_reports_measures() -> None:
     assert m.status == str(res.status) and m.cause == res.cause and m.time_walked == res.t_end
     assert m.distance == s["distance_m"] and m.speed == s["speed_m_s"] and m.steps == metrics.steps(res)
     assert m.cot == {k: s["cot_J_per_N_m"][k] for k in MET_MODELS}
+
+
+def _speed_only_constraint(m: Metrics) -> float:
+    """The staged constraint as it was before the mechanism constraint existed (a copy)."""
+    from optim.problem import fall_term
+
+    if not m.completed:
+        return 1.0 + fall_term(m)
+    if m.speed is None or not math.isfinite(m.speed):
+        return 1.0 - 1e-9
+    err = max(SPEED_BAND[0] - m.speed, m.speed - SPEED_BAND[1], 0.0)
+    return err / (err + 0.1)
+
+
+def _population(n: int = 300, seed: int = 0) -> list[Metrics]:
+    rng = np.random.default_rng(seed)
+    ms = [walk(speed=float(v), mechanism=float(mm)) for v, mm in zip(rng.uniform(0.0, 3.0, n), rng.uniform(0, 3, n))]
+    ms += [walk(speed=float(v), mechanism=float(mm))
+           for v, mm in zip(rng.uniform(*SPEED_BAND, n), rng.uniform(0, 1, n))]
+    ms += [walk(speed=None, mechanism=0.0), walk(speed=1.25, mechanism=None), walk(speed=None, mechanism=None),
+           walk(speed=1.25, mechanism=1e12), walk(speed=1e6, mechanism=1e12)]
+    ms += [walk(status=st, t=float(t), d=float(d), n=int(k), mechanism=None) for st, t, d, k in
+           zip(rng.choice(["fell", "blew_up", "timed_out", "error", "crashed"], n), rng.uniform(0, T, n),
+               rng.uniform(0, 30, n), rng.integers(0, 40, n))]
+    return ms
+
+
+def test_without_mechanism_max_the_constraint_is_unchanged() -> None:
+    """mechanism_max unset: every G equals the speed-only staged constraint bit for bit, whatever
+    the recorded mechanism measure, through constraint(), objectives() and the known values."""
+    for m in _population():
+        old = _speed_only_constraint(m)
+        assert constraint(m) == old and constraint(m, SPEED_BAND, None) == old
+        assert objectives(m)[1][0] == old and objectives(m, SPEED_BAND, None)[1][0] == old
+    assert constraint(walk(speed=1.1, mechanism=5.0)) == pytest.approx(0.5)
+    assert constraint(walk(speed=1.25, mechanism=5.0)) == 0.0
+    assert constraint(walk(speed=None)) == 1.0 - 1e-9
+
+
+def test_band_walk_over_the_mechanism_limit_violates_in_the_open_unit_interval() -> None:
+    from optim.problem import M_ERR_SCALE
+
+    lim = 0.2
+    assert constraint(walk(speed=1.25, mechanism=0.1), mechanism_max=lim) == 0.0
+    assert constraint(walk(speed=1.25, mechanism=lim), mechanism_max=lim) == 0.0
+    over = [constraint(walk(speed=1.25, mechanism=lim + e), mechanism_max=lim) for e in (1e-3, 0.05, 0.3, 2.0, 1e6)]
+    assert all(0.0 < g < 1.0 for g in over) and over == sorted(over) and len(set(over)) == len(over)
+    assert over[2] == pytest.approx(0.3 / (0.3 + M_ERR_SCALE))
+    assert 0.0 < constraint(walk(speed=1.25, mechanism=None), mechanism_max=lim) < 1.0   # unmeasured
+    assert constraint(walk(speed=1.25, mechanism=0.0), mechanism_max=0.0) == 0.0
+    # the exact formula: G = a + b - a b for a walk outside the band and over the limit
+    a = constraint(walk(speed=1.1, mechanism=0.0), mechanism_max=lim)
+    b = constraint(walk(speed=1.25, mechanism=0.5), mechanism_max=lim)
+    both = constraint(walk(speed=1.1, mechanism=0.5), mechanism_max=lim)
+    assert a == pytest.approx(0.5) and both == pytest.approx(a + b - a * b) and max(a, b) < both < 1.0
+
+
+def test_mechanism_constraint_ranks_conforming_then_any_violation_then_fallers() -> None:
+    lim = 0.3
+    ms = _population(seed=1)
+    G = [constraint(m, mechanism_max=lim) for m in ms]
+    for m, g in zip(ms, G):
+        conforming = m.completed and m.speed is not None and SPEED_BAND[0] <= m.speed <= SPEED_BAND[1] \
+            and m.mechanism is not None and m.mechanism <= lim
+        if conforming:
+            assert g == 0.0
+        elif m.completed:
+            assert 0.0 < g < 1.0, m
+            assert g >= _speed_only_constraint(m)  # a mechanism violation never helps
+        else:
+            assert 1.0 <= g <= 2.0 and g == _speed_only_constraint(m)
+    assert max(g for m, g in zip(ms, G) if m.completed) < min(g for m, g in zip(ms, G) if not m.completed)
+
+
+def test_mechanism_measure_recorded_for_completed_walks_only(nominal_walk) -> None:
+    import dataclasses
+
+    from neuromech.mechanisms import mechanism_penalty, shape_penalty
+    from optim.evaluate import metrics_from_result
+
+    res = nominal_walk
+    t_from = res.t[len(res.t) // 2]
+    mech, shape = mechanism_penalty(res, t_from), shape_penalty(res, t_from)
+    m = metrics_from_result(res, 20.0, shape_weight=0.5)
+    assert m.mechanism_penalty == mech and m.shape_penalty == shape
+    assert m.mechanism == pytest.approx(mech + 0.5 * shape)
+    assert metrics_from_result(res, 20.0).mechanism == mech
+    fell = metrics_from_result(dataclasses.replace(res, status="fell"), 20.0)
+    assert fell.mechanism is None and fell.mechanism_penalty is None and fell.shape_penalty is None
+    assert Metrics.failed("crashed", "x", 20.0).mechanism is None
+    assert Metrics.from_dict(m.as_dict()) == m
+
+
+def test_spec_mechanism_fields_reach_the_evaluation(monkeypatch) -> None:
+    """evaluate_point passes shape_weight to the evaluation and mechanism_max to the constraint;
+    record_for_failure keeps a failure a faller."""
+    import optim.problem as problem
+
+    seen = {}
+
+    def fake(p, duration, cfg, shape_weight=0.0):
+        seen["shape_weight"] = shape_weight
+        return walk(speed=1.25, mechanism=0.5)
+
+    monkeypatch.setattr(problem, "evaluate", fake)
+    x = Scaling().xl
+    off = problem.evaluate_point(ProblemSpec(duration=1.0), x)
+    assert off["G"][0] == 0.0 and off["metrics"]["mechanism"] == 0.5 and seen["shape_weight"] == 0.0
+    on = problem.evaluate_point(ProblemSpec(duration=1.0, mechanism_max=0.2, shape_weight=2.0), x)
+    assert 0.0 < on["G"][0] < 1.0 and seen["shape_weight"] == 2.0
+    failed = problem.record_for_failure(ProblemSpec(duration=1.0, mechanism_max=0.2), "crashed", "x")
+    assert failed["G"][0] == 2.0 and failed["metrics"]["mechanism"] is None

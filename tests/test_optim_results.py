@@ -43,3 +43,82 @@ def test_candidates_ranked_by_the_papers_rule_and_robustness_required() -> None:
     assert robust({"half_step": ok, "double_duration": ok}, SPEED_BAND)
     assert not robust({"half_step": {**ok, "status": "fell"}, "double_duration": ok}, SPEED_BAND)
     assert not robust({"half_step": ok, "double_duration": {**ok, "speed": 1.0}}, SPEED_BAND)
+
+
+def _band_walk(cot: float, r: float, mechanism: float | None) -> dict:
+    cots = dict.fromkeys(("krishnaswamy2011", "umberger2003", "bhargava2004"), cot)
+    return {"status": "completed", "cause": "completed", "time_walked": 20.0, "duration": 20.0, "distance": 25.0,
+            "steps": 36, "speed": 1.25, "strides": 8, "cot": cots, "r": dict.fromkeys(("ankle", "knee", "hip"), r),
+            "r_mean": r, "mechanism": mechanism, "mechanism_penalty": mechanism, "shape_penalty": 0.0}
+
+
+def test_archive_carries_m_and_optimum_respects_the_mechanism_limit(tmp_path: Path) -> None:
+    """A run with mechanism_max = 0.2: the band walker over the limit (the best R) is infeasible,
+    so neither in archive.csv nor the optimum; the archive rows carry m and its parts."""
+    import csv
+    import json
+
+    import numpy as np
+
+    from optim.evaluate import Metrics
+    from optim.problem import Scaling, objectives
+    from optim.results import ARCHIVE_COLUMNS, HUMAN_NET_COT, write_results
+    from optim.store import Store
+
+    mean = HUMAN_NET_COT[0]
+    s, rng = Scaling(), np.random.default_rng(0)
+    store = Store(tmp_path / "run")
+    try:
+        store.set("spec", {"participant": "WBDS01", "fixed": [], "duration": 20.0, "dt": 5e-4, "band": [1.2, 1.35],
+                           "seed": 1, "mechanism_max": 0.2})
+        for k, (r, mech) in enumerate(((0.80, 0.1), (0.95, 0.5), (0.70, 0.2))):
+            m = _band_walk(mean, r, mech)
+            F, G = objectives(Metrics.from_dict(m), mechanism_max=0.2)
+            x = rng.uniform(s.xl, s.xu)
+            store.add_evaluation(1, k, x, s.names, s.decode(x), {"F": F, "G": G, "metrics": m})
+        assert [row["g"] > 0 for row in store.evaluations()] == [False, True, False]
+    finally:
+        store.close()
+    info = write_results(tmp_path / "run", tmp_path / "res", check=False)
+    assert info["optimum_rule"] == "paper" and info["optimum"]["r_mean"] == 0.80
+    assert info["optimum"]["mechanism"] == 0.1 and info["band_walkers"] == 2
+    with (tmp_path / "res" / "archive.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == ARCHIVE_COLUMNS and ARCHIVE_COLUMNS[-3:] == ("mechanism", "mechanism_penalty",
+                                                                          "shape_penalty")
+    assert [(float(r["mechanism"]), float(r["mechanism_penalty"]), float(r["shape_penalty"])) for r in rows] == \
+        [(0.1, 0.1, 0.0), (0.2, 0.2, 0.0)]
+    assert "APF_k" in json.loads((tmp_path / "res" / "optimum.json").read_text())
+
+
+def test_robust_requires_m_within_the_runs_limit() -> None:
+    from optim.results import robust
+
+    ok = {"status": "completed", "speed": 1.25, "mechanism": 0.1}
+    assert robust({"half_step": ok, "double_duration": ok}, SPEED_BAND, 0.2)
+    assert robust({"half_step": {**ok, "mechanism": 0.5}, "double_duration": ok}, SPEED_BAND)   # no limit
+    assert not robust({"half_step": {**ok, "mechanism": 0.5}, "double_duration": ok}, SPEED_BAND, 0.2)
+    assert not robust({"half_step": ok, "double_duration": {**ok, "mechanism": None}}, SPEED_BAND, 0.2)
+
+
+def test_store_written_before_the_mechanism_columns_opens_and_reads(tmp_path: Path) -> None:
+    import sqlite3
+
+    from optim.store import _SCHEMA, MECHANISM_COLUMNS, Store
+
+    old = _SCHEMA.replace("    mechanism REAL, mechanism_penalty REAL, shape_penalty REAL,\n", "")
+    assert old != _SCHEMA
+    db = sqlite3.connect(str(tmp_path / "store.sqlite"))
+    db.executescript(old)
+    db.execute("INSERT INTO evaluations (generation, idx, x_hash, x, params, f1, f2, g, status) "
+               "VALUES (1, 0, 'h', x'00', '{}', 0.3, 0.1, 0.0, 'completed')")
+    db.commit()
+    db.close()
+    store = Store(tmp_path)
+    try:
+        row, = store.evaluations()
+        assert all(row[c] is None for c in MECHANISM_COLUMNS)
+        rec = store.cached()[(1, "h")]
+        assert rec["metrics"]["mechanism"] is None and rec["G"][0] == 0.0
+    finally:
+        store.close()

@@ -72,6 +72,8 @@ def test_serial_run_store_and_progress(reference: Path, tmp_path: Path, capsys) 
                     "cot_krishnaswamy2011", "cot_umberger2003", "cot_bhargava2004", "wall_s"):
             assert row[col] is not None, col
         assert len(json.loads(row["params"])) == 28
+        for r in store.evaluations():  # the mechanism measure: for completed walks only
+            assert (r["mechanism"] is not None) == (r["status"] == "completed") == (r["shape_penalty"] is not None)
         assert store.last_checkpoint()[0] == 3
     finally:
         store.close()
@@ -168,6 +170,12 @@ BAD = [
     ({"population": 10}, "population"),
     ({"start_sigma": 0.1}, "start_sigma"),
     ({"start_sigma": -0.1}, "start_sigma"),
+    ({"mechanism_max": -0.1}, "mechanism_max"),
+    ({"mechanism_max": "0.1"}, "mechanism_max"),
+    ({"mechanism_max": float("inf")}, "mechanism_max"),
+    ({"mechanism_max": True}, "mechanism_max"),
+    ({"shape_weight": -1.0}, "shape_weight"),
+    ({"shape_weight": float("nan")}, "shape_weight"),
 ]
 
 
@@ -178,6 +186,25 @@ def test_bad_config_rejected_naming_the_field(over: dict, field: str, tmp_path: 
         parse_config(doc, tmp_path)
     assert "allowed" in str(e.value) or "must" in str(e.value) or "missing" in str(e.value) \
         or "no such" in str(e.value) or "not a shipped" in str(e.value)
+
+
+def test_mechanism_fields_validated_naming_field_and_range_and_off_by_default(tmp_path: Path) -> None:
+    from optim.nsga import _spec_json, spec_of
+
+    for over in ({"mechanism_max": -0.5}, {"shape_weight": "heavy"}):
+        (name, v), = over.items()
+        with pytest.raises(ConfigError) as e:
+            parse_config({"out": "o", **over}, tmp_path)
+        assert str(e.value) == f"{name} = {v!r}: must be a finite number >= 0.0"
+    off = parse_config({"out": "o"}, tmp_path)
+    assert off.mechanism_max is None and off.shape_weight == 0.0
+    assert spec_of(off).mechanism_max is None and spec_of(off).shape_weight == 0.0
+    # a run stored before the mechanism fields existed still resumes under a config without them
+    assert not {"mechanism_max", "shape_weight"} & set(_spec_json(spec_of(off), off))
+    on = parse_config({"out": "o", "mechanism_max": 0, "shape_weight": 0.5}, tmp_path)
+    assert on.mechanism_max == 0.0 and isinstance(on.mechanism_max, float) and on.shape_weight == 0.5
+    assert (spec_of(on).mechanism_max, spec_of(on).shape_weight) == (0.0, 0.5)
+    assert _spec_json(spec_of(on), on)["mechanism_max"] == 0.0 and on.as_json()["shape_weight"] == 0.5
 
 
 def test_bad_config_file_cli(tmp_path: Path, capsys) -> None:
