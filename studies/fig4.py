@@ -10,23 +10,12 @@ participant's strides, or why it has none).
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from studies.common import Study, script_main
-from studies.figcycle import build_cycle_figure
+from studies.figcycle import cycle_figure_script
 
 NAME = "fig4"
 TITLE = "Fig. 4: joint angles and torques"
 
-
-def build(study: Study, out: Path) -> list[Path]:
-    from neuromech.figures import fig4_joints
-
-    return build_cycle_figure(study, out, NAME, TITLE, lambda cd, path, title: fig4_joints(cd, path, title=title))
-
-
-def main(argv=None) -> int:
-    return script_main("python -m studies.fig4", __doc__.splitlines()[0], build, argv)
+build, main = cycle_figure_script(NAME, TITLE, "fig4_joints", __doc__)
 
 
 if __name__ == "__main__":

@@ -3,10 +3,10 @@ participant's (the first listed whose optimum walks; the paper shows participant
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from studies.common import Study, cycles, placeholder_png
+from studies.common import Study, cycles, placeholder_png, script_main
 
 
 def build_cycle_figure(study: Study, out: Path, name: str, title: str, draw: Callable) -> list[Path]:
@@ -35,3 +35,21 @@ def build_cycle_figure(study: Study, out: Path, name: str, title: str, draw: Cal
     txt = out / f"{name}.txt"
     txt.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return [*paths, txt]
+
+
+def cycle_figure_script(name: str, title: str, figure: str, doc: str) -> tuple[
+        Callable[[Study, Path], list[Path]], Callable[[Sequence[str] | None], int]]:
+    """The entry points ``build(study, out)`` and ``main(argv)`` of the study script
+    ``studies.<name>``: :func:`build_cycle_figure` drawing with ``neuromech.figures.<figure>``
+    (imported when drawing), and its command line, described by the first line of ``doc``."""
+
+    def build(study: Study, out: Path) -> list[Path]:
+        from neuromech import figures
+
+        draw = getattr(figures, figure)
+        return build_cycle_figure(study, out, name, title, lambda cd, path, t: draw(cd, path, title=t))
+
+    def main(argv: Sequence[str] | None = None) -> int:
+        return script_main(f"python -m studies.{name}", doc.splitlines()[0], build, argv)
+
+    return build, main

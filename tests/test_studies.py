@@ -290,3 +290,15 @@ def test_fig6_peaks_of_a_periodic_curve():
     p = peaks(pct, curve)
     assert len(p) == 2 and p[0] == pytest.approx(32, abs=2) and p[1] == pytest.approx(82, abs=2)
     assert peaks(pct, np.zeros_like(pct)) == []
+
+
+def test_cycle_figure_script_gives_fig4_and_fig5_their_named_build_and_main(study_run, tmp_path, capsys):
+    from studies import fig4, fig5
+
+    results, _, _, _ = study_run
+    for mod in (fig4, fig5):
+        assert mod.main(["--bogus"]) == 2
+        assert mod.main(["--results", str(results), "--out", str(tmp_path), "--participants", "WBDS04"]) == 0
+        assert f"python -m studies.{mod.NAME}: wrote" in capsys.readouterr().out
+        assert (tmp_path / f"{mod.NAME}.txt").read_text() == f"WBDS04: no results folder {results / 'WBDS04'}\n"
+        assert (tmp_path / f"{mod.NAME}.png").is_file()
