@@ -132,7 +132,7 @@ def stance_knee(res, leg: str = "r") -> dict[str, float]:
     knee = np.degrees(_cycle_profile(res, res.x(f"knee_{leg}"), leg))
     ke = _cycle_profile(res, res.y(f"force_KE_{leg}"), leg)
     return {"flexion_deg": float(knee[:26].max() - knee[0]), "peak_pct": float(np.argmax(knee[:26])),
-            "ke_force_peak_N": float(ke[:31].max())}
+            "ke_force_peak_N": float(ke[:31].max()), "min_stance_deg": float(knee[:51].min())}
 
 
 def stance_fraction(res, leg: str = "r") -> float:
@@ -185,7 +185,8 @@ def shape_penalty(res, t_from: float) -> float:
     legs): the soleus force feedback peaks at 0.5-0.9 F_max (the paper: 0.65) within 40-60 %
     of the cycle (50 %) (penalties: 2 x the shortfall or excess, 0.02 per % outside); the knee
     flexes >= 10 deg in loading response (Winter 1991: ~15; 0.03 per deg short) and so loads the
-    knee-extensor clutch (>= 300 N; up to 0.2); stance lasts 58-64 % of the cycle (Perry 1992:
+    knee-extensor clutch (>= 300 N; up to 0.2) and does not hyperextend in mid-stance
+    (least angle in 0-50 % >= -2 deg; 0.05 per deg beyond); stance lasts 58-64 % of the cycle (Perry 1992:
     ~61 %; 5 x the distance outside).  Averaged over the legs; 2 where it cannot be measured."""
     k = res.t >= t_from
     h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
@@ -197,6 +198,7 @@ def shape_penalty(res, t_from: float) -> float:
             p += 0.02 * max(0.0, abs(sol["force_peak_pct"] - 50.0) - 10.0)
             kn = stance_knee(h, leg)
             p += 0.03 * max(0.0, 10.0 - kn["flexion_deg"]) + 0.2 * max(0.0, 1.0 - kn["ke_force_peak_N"] / 300.0)
+            p += 0.05 * max(0.0, -2.0 - kn["min_stance_deg"])
             p += 5.0 * max(0.0, abs(stance_fraction(h, leg) - 0.61) - 0.03)
             pen.append(p)
     except Exception:

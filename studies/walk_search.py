@@ -15,8 +15,8 @@ Cost of one simulation (lower is better; a fall always costs more than a complet
   and :func:`neuromech.mechanisms.mechanism_penalty` m (0 when the paper's gait cycle is there):
   and optionally :func:`neuromech.mechanisms.shape_penalty` s (0 when the stance has the paper's soleus peak, the
   human's loading-response knee flexion and stance fraction):
-  ``min(2.9, 5 band(v) + 0.1 c + 0.5 (1 - R) + w m + w_s s)`` (``--mech-weight`` w, default
-  0.5; ``--shape-weight`` w_s, default 0)
+  ``min(2.9, 5 band(v) + 0.1 c + w_R (1 - R) + w m + w_s s)`` (``--mech-weight`` w, default
+  0.5; ``--shape-weight`` w_s, default 0; ``--r-weight`` w_R, default 0.5)
 
 with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  Parameters are searched in
 [0, 1] per bound, log-scaled where the upper bound is 10x the lower or more.  A checkpoint
@@ -96,7 +96,7 @@ def _r_mean(res, t_from: float) -> float:
     return r if np.isfinite(r) else 0.0
 
 
-MECH_WEIGHT = {"w": 0.5, "shape": 0.0}  # weights of the mechanism and shape penalties, per process
+MECH_WEIGHT = {"w": 0.5, "shape": 0.0, "r": 0.5}  # weights of the mechanism and shape penalties, per process
 
 
 def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: float = 1.3) -> dict:
@@ -130,15 +130,14 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     r_mean = _r_mean(res, res.t[half])
     mech = M.mechanism_penalty(res, res.t[half])
     shape = M.shape_penalty(res, res.t[half]) if MECH_WEIGHT["shape"] > 0 else 0.0
-    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + 0.5 * (1.0 - r_mean) + MECH_WEIGHT["w"] * mech
+    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + MECH_WEIGHT["r"] * (1.0 - r_mean) + MECH_WEIGHT["w"] * mech
                + MECH_WEIGHT["shape"] * shape)
     return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech, "shape": shape}
 
 
 def evaluate(args) -> tuple[float, list]:
-    u, bodies, duration, robust_dt, speeds, mech_weight, shape_weight = args
-    MECH_WEIGHT["w"] = mech_weight
-    MECH_WEIGHT["shape"] = shape_weight
+    u, bodies, duration, robust_dt, speeds, weights = args
+    MECH_WEIGHT.update(weights)
     values = dict(zip(OPTIMISED, from_unit(u)))
     runs = []
     for b in bodies:
@@ -172,11 +171,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mech-weight", type=float, default=0.5, help="weight of the mechanism penalty m")
     ap.add_argument("--shape-weight", type=float, default=0.0,
                     help="weight of the stance-shape penalty (soleus peak, stance knee, stance fraction)")
+    ap.add_argument("--r-weight", type=float, default=0.5, help="weight of 1 - R in a completed walk's cost")
     ap.add_argument("--resume", action="store_true")
     try:
         args = ap.parse_args(argv)
     except SystemExit as e:  # a usage error (2) or --help (0)
         return int(e.code or 0)
+    weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bodies = args.bodies.split(",")
@@ -200,8 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     with get_context("spawn").Pool(args.workers) as pool:
         while es.countevals < args.evals and not es.stop() and best["cost"] > args.target:
             U = es.ask()
-            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, args.mech_weight,
-                                       args.shape_weight) for u in U])
+            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, weights)
+                                      for u in U])
             costs = [c for c, _ in res]
             es.tell(U, costs)
             i = int(np.argmin(costs))
