@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -108,7 +109,8 @@ def simulate_from_cli(ap: argparse.ArgumentParser, argv: Sequence[str] | None,
     ``check(args)`` (raising ValueError on a bad argument), then simulate ``--duration`` s.
 
     Returns ``(args, result)``, or the exit status: argparse's (0 after ``--help``, 2 on a
-    usage error), or 2 after a ValueError of the inputs or ``check``, printed on stderr as one
+    usage error), or 2 after a ValueError of the inputs (a ``--duration`` that is not > 0
+    included) or ``check``, printed on stderr as one
     line ``<prog>: error: <message>``.  Errors of the simulation itself propagate.
     """
     try:
@@ -119,6 +121,8 @@ def simulate_from_cli(ap: argparse.ArgumentParser, argv: Sequence[str] | None,
 
     try:
         p = load_params(args.params, load_participant(args.participant))
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ValueError(f"--duration {args.duration}: must be a finite number of seconds > 0")
         if check is not None:
             check(args)
     except ValueError as e:

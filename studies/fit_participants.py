@@ -7,8 +7,9 @@ README, "Optimisation"), so each participant is fitted in three resumable stages
    body by ``studies/walk_search.py``, scaled to the participant's mass and leg length by
    dimensional analysis (:func:`studies.walk_search.scale_values`);
 2. **cma**: a CMA-ES stage from it on the participant's body (``studies/walk_search.py``: the
-   worse of two initial speeds and of the default and a half step, 20 s; the speed band, COT and
-   R in the cost, not the mechanism penalty), stopped once the cost reaches ``--target``;
+   worse of two initial speeds and of the default and a half step, 20 s; the speed band, COT,
+   R and the mechanism and stance-shape penalties of :mod:`neuromech.mechanisms` in the cost),
+   stopped once the cost reaches ``--target``;
 3. **nsga**: the paper's NSGA-II (``optim/nsga.py``, population 100, eq. 12 and eq. 14, the
    speed band as a staged constraint, stop after 10 generations without a new Pareto-optimal
    solution or at the budget), its first generation the CMA walker and perturbations of it
@@ -53,7 +54,8 @@ def stage_cma(name: str, folder: Path, args) -> Path:
         argv = ["--out", str(cma_dir), "--bodies", name, "--duration", str(args.duration), "--start", str(seed),
                 "--sigma", str(args.cma_sigma), "--popsize", str(args.cma_popsize), "--evals", str(args.cma_evals),
                 "--target", str(args.target), "--robust-speeds", "1.25,1.4", "--workers", str(args.workers),
-                "--robust-dt", str(args.robust_dt), "--mech-weight", "0"]
+                "--robust-dt", str(args.robust_dt), "--mech-weight", str(args.mech_weight),
+                "--shape-weight", str(args.shape_weight), "--r-weight", str(args.r_weight)]
         if (cma_dir / "checkpoint.pkl").exists():
             argv.append("--resume")
         walk_search.main(argv)
@@ -75,6 +77,8 @@ def stage_nsga(name: str, folder: Path, start: Path, args) -> None:
         f'participant = "{name}"', f'out = "{run_dir.resolve()}"', f"seed = {args.seed}",
         f"duration = {args.duration}", f"pop_size = {args.pop_size}", 'backend = "processes"',
         f"workers = {args.workers}", f'start = ["{start.resolve()}"]', f"start_sigma = {args.start_sigma}",
+        *([f"mechanism_max = {args.mechanism_max}", f"shape_weight = {args.shape_weight}"]
+          if args.mechanism_max >= 0 else []),
         "", "[budget]", "stall_generations = 10", f"generations = {args.nsga_generations}",
         f"time_s = {args.nsga_time}", ""]))
     cfg = load_config(cfg_path)
@@ -97,6 +101,14 @@ def main(argv: list[str] | None = None) -> int:
                     "the band from both starts and at the smaller step costs 0.1 COT + 0.5 (1 - R), ~0.15)")
     ap.add_argument("--robust-dt", type=float, default=2.5e-4,
                     help="CMA stage: a walker must also walk at this step (s; 0: no check)")
+    ap.add_argument("--mech-weight", type=float, default=1.0,
+                    help="CMA stage: weight of neuromech.mechanisms.mechanism_penalty in the cost")
+    ap.add_argument("--shape-weight", type=float, default=1.0,
+                    help="CMA stage cost and NSGA-II constraint: weight of neuromech.mechanisms.shape_penalty")
+    ap.add_argument("--r-weight", type=float, default=2.0, help="CMA stage: weight of 1 - R in the cost")
+    ap.add_argument("--mechanism-max", type=float, default=0.2,
+                    help="NSGA-II: a band walk with mechanism + shape_weight x shape penalty above this "
+                    "violates the constraint (negative: no mechanism constraint, the paper's problem)")
     ap.add_argument("--cma-sigma", type=float, default=0.04)
     ap.add_argument("--cma-popsize", type=int, default=16)
     ap.add_argument("--cma-evals", type=int, default=3000)

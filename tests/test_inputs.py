@@ -190,7 +190,8 @@ def test_simulate_from_cli_returns_status_2_and_one_line_on_a_bad_input_without_
     bad = tmp_path / "p.json"
     bad.write_text('{"no_such_name": 1}')
     for argv, c, word in ((["--params", str(bad)], None, "no_such_name"),
-                          (["--participant", "WBDS99"], None, "WBDS99"), ([], check, "--x: not allowed")):
+                          (["--participant", "WBDS99"], None, "WBDS99"), ([], check, "--x: not allowed"),
+                          (["--duration", "-1"], None, "--duration -1"), (["--duration", "nan"], None, "--duration")):
         assert simulate_from_cli(_cli_parser(), argv, c) == 2
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("prog: error: ") and word in lines[0], lines
