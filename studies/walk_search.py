@@ -15,8 +15,9 @@ Cost of one simulation (lower is better; a fall always costs more than a complet
   and :func:`neuromech.mechanisms.mechanism_penalty` m (0 when the paper's gait cycle is there):
   and optionally :func:`neuromech.mechanisms.shape_penalty` s (0 when the stance has the paper's soleus peak, the
   human's loading-response knee flexion and stance fraction):
-  ``min(2.9, 5 band(v) + 0.1 c + w_R (1 - R) + w m + w_s s)`` (``--mech-weight`` w, default
-  0.5; ``--shape-weight`` w_s, default 0; ``--r-weight`` w_R, default 0.5)
+  ``min(2.9, 5 band(v) + w_c c + w_R (1 - R) + w m + w_s s)`` (``--mech-weight`` w, default
+  0.5; ``--shape-weight`` w_s, default 0; ``--r-weight`` w_R, default 0.5; ``--cot-weight``
+  w_c, default 0.1)
 
 with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  Parameters are searched in
 [0, 1] per bound, log-scaled where the upper bound is 10x the lower or more.  A checkpoint
@@ -96,7 +97,8 @@ def _r_mean(res, t_from: float) -> float:
     return r if np.isfinite(r) else 0.0
 
 
-MECH_WEIGHT = {"w": 0.5, "shape": 0.0, "r": 0.5}  # weights of the mechanism and shape penalties, per process
+#: weights of the cost terms (mechanism, shape, 1 - R, COT), set per worker process
+MECH_WEIGHT = {"w": 0.5, "shape": 0.0, "r": 0.5, "cot": 0.1}
 
 
 def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: float = 1.3) -> dict:
@@ -130,8 +132,9 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     r_mean = _r_mean(res, res.t[half])
     mech = M.mechanism_penalty(res, res.t[half])
     shape = M.shape_penalty(res, res.t[half]) if MECH_WEIGHT["shape"] > 0 else 0.0
-    cost = min(2.9, 5.0 * band(v) + 0.1 * min(cot, 10.0) + MECH_WEIGHT["r"] * (1.0 - r_mean) + MECH_WEIGHT["w"] * mech
-               + MECH_WEIGHT["shape"] * shape)
+    w = MECH_WEIGHT
+    cost = min(2.9, 5.0 * band(v) + w["cot"] * min(cot, 10.0) + w["r"] * (1.0 - r_mean) + w["w"] * mech
+               + w["shape"] * shape)
     return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech, "shape": shape}
 
 
@@ -172,12 +175,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--shape-weight", type=float, default=0.0,
                     help="weight of the stance-shape penalty (soleus peak, stance knee, stance fraction)")
     ap.add_argument("--r-weight", type=float, default=0.5, help="weight of 1 - R in a completed walk's cost")
+    ap.add_argument("--cot-weight", type=float, default=0.1, help="weight of the COT in a completed walk's cost")
     ap.add_argument("--resume", action="store_true")
     try:
         args = ap.parse_args(argv)
     except SystemExit as e:  # a usage error (2) or --help (0)
         return int(e.code or 0)
-    weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight}
+    weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight, "cot": args.cot_weight}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bodies = args.bodies.split(",")
