@@ -156,8 +156,8 @@ def mechanism_penalty(res, t_from: float) -> float:
     below 0.05 F_max on average before 30 % of the cycle (penalty: 4 x the excess), its length
     feedback below 0.05 on average in stance and its force feedback at least half of the reflex
     stimulation (the paper, Section III-D; penalties: the excesses), push-off of
-    at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded within
-    30-65 % of the cycle (0.2).  Averaged over the legs; 2 where it cannot be measured."""
+    at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded from within
+    30-65 % of the cycle (0.01 per % outside, at most 0.2; 0.2 if never).  Averaged over the legs; 2 where it cannot be measured."""
     k = res.t >= t_from
     h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
     pen = []
@@ -173,7 +173,8 @@ def mechanism_penalty(res, t_from: float) -> float:
             p += max(0.0, sol["length_fb_mean"] - 0.05) + max(0.0, 0.5 - sol["force_fb_share"])
             p += 0.0 if push_off(h, leg)["plantarflexion_rad"] >= 0.1 else 0.5
             lig = ligament_engagement(h, leg)
-            p += 0.0 if lig["first_pct"] is not None and 30 <= lig["first_pct"] <= 65 else 0.2
+            first = lig["first_pct"]
+            p += 0.2 if first is None else min(0.2, 0.01 * max(0.0, 30.0 - first, first - 65.0))
             pen.append(p)
     except Exception:
         return 2.0
