@@ -9,8 +9,12 @@ into ankle state 1) to the next.  Percentages are of the gait cycle.
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from neuromech.runner import SimResult
 
 #: the sequence each machine runs once per stride, from heel strike (Fig. 2)
 CYCLES = {"ankle": (1, 2, 3), "knee": (1, 2, 3, 4), "hip": (2, 1)}
@@ -150,14 +154,15 @@ def stance_fraction(res, leg: str = "r") -> float:
     return float(np.mean(fr))
 
 
-def mechanism_penalty(res, t_from: float) -> float:
+def mechanism_penalty(res: SimResult, t_from: float) -> float:
     """0 when the paper's gait cycle is there (after ``t_from``, both legs): every stride runs
     the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force
     below 0.05 F_max on average before 30 % of the cycle (penalty: 4 x the excess), its length
     feedback below 0.05 on average in stance and its force feedback at least half of the reflex
     stimulation (the paper, Section III-D; penalties: the excesses), push-off of
     at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded from within
-    30-65 % of the cycle (0.01 per % outside, at most 0.2; 0.2 if never).  Averaged over the legs; 2 where it cannot be measured."""
+    30-65 % of the cycle (0.01 per % outside, at most 0.2; 0.2 if never).  Averaged over the
+    legs; 2 where it cannot be measured."""
     k = res.t >= t_from
     h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
     pen = []
@@ -181,7 +186,7 @@ def mechanism_penalty(res, t_from: float) -> float:
     return float(np.mean(pen))
 
 
-def shape_penalty(res, t_from: float) -> float:
+def shape_penalty(res: SimResult, t_from: float) -> float:
     """0 when the walk has the paper's and the human's stance shape (after ``t_from``, both
     legs): the soleus force feedback peaks at 0.5-0.9 F_max (the paper: 0.65) within 40-60 %
     of the cycle (50 %) (penalties: 2 x the shortfall or excess, 0.02 per % outside); the knee
