@@ -209,44 +209,47 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
 
 
 #: Nominal values of the 28 optimisation parameters: a walker found by ``studies/walk_search.py``
-#: (CMA-ES; cost: the worse of several 20-s simulations -- initial speeds 1.25 and 1.4 m/s and a
-#: half-step (0.25 ms) run -- scoring falls by time walked, completed walks by the speed band
-#: 1.2-1.35 m/s, COT, R of the joint angles and the paper's mechanisms, weight 1: runs s3 -> s4
-#: (a length-driven-soleus walker) -> s6 (its soleus switched to force feedback, searched with the
-#: mechanism penalty) -> s7 (with the half-step check), about 11,000 evaluations in all from the
-#: literature/assumed values, which fall after 1.2 s).  On the nominal body it walks 20 s and
-#: 40 s at 1.32-1.33 m/s, also at dt = 0.25 and 0.1 ms; see the README, "State of the model".
+#: (CMA-ES; cost: the worse of several 20-s simulations, scoring falls by time walked and
+#: completed walks by the speed band 1.2-1.35 m/s, COT, R of the joint angles, the paper's
+#: mechanisms and the stance shape, ``neuromech.mechanisms.mechanism_penalty`` and
+#: ``shape_penalty``).  Runs: s3 -> s4 (a length-driven-soleus walker) -> s6, s7 (force-driven
+#: soleus, mechanism penalty, half-step check; the previous shipped set) -> s8-s10 (plus the
+#: stance-shape penalty: soleus force peak 0.5-0.9 F_max at 40-60 %, loading-response knee
+#: flexion loading the KE clutch, stance 58-64 %, R weight 2) -> s11 (initial speeds 1.25 and
+#: 1.4 m/s) -> s12 (and dt = 0.1 ms), about 22,000 evaluations in all from the
+#: literature/assumed values, which fall after 1.2 s.  On the nominal body it walks 20 s and 40 s
+#: at 1.24-1.26 m/s, also at dt = 0.25 and 0.1 ms; see the README, "State of the model".
 #: The value each replaces is kept in the source string.  Full precision: the outcome of a walker
 #: is sensitive to the last digits.
 TUNED: dict[str, float] = {
-    "APF_f_max": 16572.834130971383,  # was 4000
-    "APF_l_opt": 0.02918946815646491,  # was 0.04
-    "APF_k": 263646.9001004852,  # was 384615
-    "HE_k": 345109.41338600754,  # was 288462
-    "HF_k": 87968.99936915762,  # was 500000
-    "AD_k": 24309.197102820835,  # was 100000
-    "AKP_k": 69672.74884118912,  # was 94100
-    "KE_k": 101602.82723050042,  # was 59800
-    "KF_k": 1370.281753169801,  # was 13700
-    "KHP_k": 29821.873329363454,  # was 22900
-    "KHA_k": 1348.1009335504114,  # was 12700
-    "lig_k": 67.99082659135549,  # was 280
-    "lig_angle": 0.038787999370124115,  # was 0
-    "APF_G_F": 4.2363048022726515,  # was 1.2
-    "APF_G_V": 2.360828452146534,  # was 0.5
-    "APF_G_L": 2.8322661543872796,  # was 0.5
-    "APF_F_thr": 0.0007387043681001564,  # was 0
-    "APF_l_thr": 0.630713701511341,  # was 1
-    "hat_Kp": 2.7036904088085483,  # was 1.91
-    "hat_Kd": 0.5558469464013424,  # was 0.2
-    "hat_ref": 0.10302872349623737,  # was 0.105
-    "thigh_Kp": 4.324895747914448,  # was 2
-    "thigh_Kd": 0.6243253958182651,  # was 0.3
-    "thigh_ref1": 0.5974900522662994,  # was 0.45
-    "thigh_retract": 0.9220419759178214,  # was 0.1
-    "ankle_Kp": 2.613406243258269,  # was 5
-    "ankle_ref": 0.0949308019702153,  # was 0
-    "knee_ref": 0.5915092506576192,  # was 0.6
+    "APF_f_max": 2770.4359521944048,  # was 4000
+    "APF_l_opt": 0.02362291010663357,  # was 0.04
+    "APF_k": 147806.15170485803,  # was 384615
+    "HE_k": 921559.3533878835,  # was 288462
+    "HF_k": 52977.45284686336,  # was 500000
+    "AD_k": 97140.17153286406,  # was 100000
+    "AKP_k": 10313.642587866629,  # was 94100
+    "KE_k": 87193.24706186508,  # was 59800
+    "KF_k": 144.23210619556917,  # was 13700
+    "KHP_k": 16553.10993436252,  # was 22900
+    "KHA_k": 9238.544843369802,  # was 12700
+    "lig_k": 39.18873258677208,  # was 280
+    "lig_angle": 0.24179803858140358,  # was 0
+    "APF_G_F": 4.2292669530688425,  # was 1.2
+    "APF_G_V": 3.731140752732603,  # was 0.5
+    "APF_G_L": 3.329826573127808,  # was 0.5
+    "APF_F_thr": 0.0015545167013598996,  # was 0
+    "APF_l_thr": 0.6667816560895748,  # was 1
+    "hat_Kp": 4.295947946385176,  # was 1.91
+    "hat_Kd": 0.6140851387945169,  # was 0.2
+    "hat_ref": 0.08924252021748658,  # was 0.105
+    "thigh_Kp": 4.055110053889517,  # was 2
+    "thigh_Kd": 0.9786017747194973,  # was 0.3
+    "thigh_ref1": 1.4756043823268454,  # was 0.45
+    "thigh_retract": 1.2551998634117714,  # was 0.1
+    "ankle_Kp": 20.863363987423984,  # was 5
+    "ankle_ref": -0.2631856993261462,  # was 0
+    "knee_ref": 0.9141401604216912,  # was 0.6
 }
 _TUNED_NOTE = "found by the walk search (studies/walk_search.py) so the nominal body walks"
 
