@@ -297,9 +297,11 @@ def _fake_walk(n_strides=3, stride=1.1, dt=0.005):
     """Three strides of a 'walker' with a 60 % stance, smooth joint angles and a KE-like clutch
     force in early stance (the other units: scaled copies), for both legs."""
     from neuromech import mtu
-    from neuromech.params import PARAM_NAMES, nominal_params
+    from neuromech.params import PARAM_NAMES, nominal_params, with_values
 
-    p = nominal_params()
+    # the clutch tendons at 20 kN/m (a spring of that order stretches a few cm under these
+    # forces), so the test does not depend on the shipped walker's tuned stiffnesses
+    p = with_values(nominal_params(), {f"{u.name}_k": 2e4 for u in mtu.CLUTCH})
     P = dict(zip(PARAM_NAMES, p))
     t = np.arange(0.0, n_strides * stride + 0.3, dt)
     ph = ((t - 0.1) / stride) % 1.0  # heel strikes at 0.1 + k stride
