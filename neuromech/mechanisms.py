@@ -186,15 +186,16 @@ def mechanism_penalty(res: SimResult, t_from: float) -> float:
     return float(np.mean(pen))
 
 
-def shape_penalty(res: SimResult, t_from: float) -> float:
+def shape_penalty(res: SimResult, t_from: float, stride_s: tuple[float, float] | None = (1.0, 1.25)) -> float:
     """0 when the walk has the paper's and the human's stance shape (after ``t_from``, both
     legs): the soleus force feedback peaks at 0.5-0.9 F_max (the paper: 0.65) within 40-60 %
     of the cycle (50 %) (penalties: 2 x the shortfall or excess, 0.02 per % outside); the knee
     flexes >= 10 deg in loading response (Winter 1991: ~15; 0.03 per deg short) and so loads the
     knee-extensor clutch (>= 300 N; up to 0.2) and does not hyperextend in mid-stance
     (least angle in 0-50 % >= -2 deg; 0.05 per deg beyond); stance lasts 58-64 % of the cycle (Perry 1992:
-    ~61 %; 5 x the distance outside) and a stride 1.0-1.25 s (human preferred stride rate
-    ~54 strides/min, 1.1 s, J Exp Biol 210:3255; 2 per s outside).  Averaged over the legs; 2
+    ~61 %; 5 x the distance outside) and a stride within ``stride_s`` (default 1.0-1.25 s: the
+    human preferred stride rate ~54 strides/min, 1.1 s, J Exp Biol 210:3255; 2 per s outside;
+    None: no stride term).  Averaged over the legs; 2
     where it cannot be measured."""
     k = res.t >= t_from
     h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
@@ -208,9 +209,9 @@ def shape_penalty(res: SimResult, t_from: float) -> float:
             p += 0.03 * max(0.0, 10.0 - kn["flexion_deg"]) + 0.2 * max(0.0, 1.0 - kn["ke_force_peak_N"] / 300.0)
             p += 0.05 * max(0.0, -2.0 - kn["min_stance_deg"])
             p += 5.0 * max(0.0, abs(stance_fraction(h, leg) - 0.61) - 0.03)
-            hs = heel_strikes(h, leg)
-            stride = float(np.mean(np.diff(h.t[hs])))
-            p += 2.0 * max(0.0, stride - 1.25, 1.0 - stride)
+            if stride_s is not None:
+                stride = float(np.mean(np.diff(h.t[heel_strikes(h, leg)])))
+                p += 2.0 * max(0.0, stride - stride_s[1], stride_s[0] - stride)
             pen.append(p)
     except Exception:
         return 2.0

@@ -55,7 +55,8 @@ def stage_cma(name: str, folder: Path, args) -> Path:
                 "--sigma", str(args.cma_sigma), "--popsize", str(args.cma_popsize), "--evals", str(args.cma_evals),
                 "--target", str(args.target), "--robust-speeds", "1.25,1.4", "--workers", str(args.workers),
                 "--robust-dt", str(args.robust_dt), "--mech-weight", str(args.mech_weight),
-                "--shape-weight", str(args.shape_weight), "--r-weight", str(args.r_weight)]
+                "--shape-weight", str(args.shape_weight), "--r-weight", str(args.r_weight),
+                "--stride-range", args.stride_range]
         if (cma_dir / "checkpoint.pkl").exists():
             argv.append("--resume")
         walk_search.main(argv)
@@ -106,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--shape-weight", type=float, default=1.0,
                     help="CMA stage cost and NSGA-II constraint: weight of neuromech.mechanisms.shape_penalty")
     ap.add_argument("--r-weight", type=float, default=2.0, help="CMA stage: weight of 1 - R in the cost")
+    ap.add_argument("--stride-range", default="none",
+                    help="CMA stage: the shape penalty's stride range (s) 'lo,hi', or 'none' (default: no stride term)")
     ap.add_argument("--mechanism-max", type=float, default=0.2,
                     help="NSGA-II: a band walk with mechanism + shape_weight x shape penalty above this "
                     "violates the constraint (negative: no mechanism constraint, the paper's problem)")

@@ -98,7 +98,7 @@ def _r_mean(res, t_from: float) -> float:
 
 
 #: weights of the cost terms (mechanism, shape, 1 - R, COT), set per worker process
-MECH_WEIGHT = {"w": 0.5, "shape": 0.0, "r": 0.5, "cot": 0.1}
+MECH_WEIGHT = {"w": 0.5, "shape": 0.0, "r": 0.5, "cot": 0.1, "stride": (1.0, 1.25)}
 
 
 def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: float = 1.3) -> dict:
@@ -131,7 +131,7 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     cot = float((e[-1] - e[half]) / (mass * P["g"] * (x[-1] - x[half]))) if x[-1] > x[half] else 10.0
     r_mean = _r_mean(res, res.t[half])
     mech = M.mechanism_penalty(res, res.t[half])
-    shape = M.shape_penalty(res, res.t[half]) if MECH_WEIGHT["shape"] > 0 else 0.0
+    shape = M.shape_penalty(res, res.t[half], MECH_WEIGHT["stride"]) if MECH_WEIGHT["shape"] > 0 else 0.0
     w = MECH_WEIGHT
     cost = min(2.9, 5.0 * band(v) + w["cot"] * min(cot, 10.0) + w["r"] * (1.0 - r_mean) + w["w"] * mech
                + w["shape"] * shape)
@@ -176,12 +176,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="weight of the stance-shape penalty (soleus peak, stance knee, stance fraction)")
     ap.add_argument("--r-weight", type=float, default=0.5, help="weight of 1 - R in a completed walk's cost")
     ap.add_argument("--cot-weight", type=float, default=0.1, help="weight of the COT in a completed walk's cost")
+    ap.add_argument("--stride-range", default="1.0,1.25",
+                    help="shape penalty: the stride time range (s), 'lo,hi', or 'none' for no stride term")
     ap.add_argument("--resume", action="store_true")
     try:
         args = ap.parse_args(argv)
     except SystemExit as e:  # a usage error (2) or --help (0)
         return int(e.code or 0)
-    weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight, "cot": args.cot_weight}
+    stride = None if args.stride_range == "none" else tuple(float(v) for v in args.stride_range.split(","))
+    weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight, "cot": args.cot_weight,
+               "stride": stride}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bodies = args.bodies.split(",")
