@@ -20,7 +20,6 @@ Command line::
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -218,15 +217,12 @@ def animate(res, out: str | Path, fps: float = 25.0, speed: float = 1.0, title: 
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m neuromech.animate", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--participant", default="1", help="shipped participant number/name or a TOML file")
-    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
-    ap.add_argument("--duration", type=float, default=5.0, help="simulated time, s")
+    from neuromech.inputs import sim_parser, simulate_from_cli
+
+    ap = sim_parser("python -m neuromech.animate", __doc__, duration=5.0)
     ap.add_argument("--out", required=True, help="output file, .gif or .mp4 (needs ffmpeg)")
     ap.add_argument("--fps", type=float, default=25.0, help="frames per second of the video")
     ap.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time")
-    from neuromech.inputs import simulate_from_cli
 
     run = simulate_from_cli(ap, argv)
     if isinstance(run, int):

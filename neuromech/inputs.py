@@ -21,7 +21,7 @@ from neuromech.params import nominal_params, validate
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
-__all__ = ["load_params", "load_participant", "simulate_from_cli"]
+__all__ = ["load_params", "load_participant", "sim_parser", "simulate_from_cli"]
 
 
 def load_participant(which: int | str | Path):
@@ -101,11 +101,24 @@ def load_params(path: str | Path | None, body=None) -> np.ndarray:
     return validate(p)
 
 
+def sim_parser(prog: str, description: str | None, duration: float = 20.0,
+               raw_description: bool = True) -> argparse.ArgumentParser:
+    """An argument parser with the options :func:`simulate_from_cli` reads: ``--participant``
+    (default 1), ``--params`` and ``--duration`` (s, default ``duration``)."""
+    kw = {"formatter_class": argparse.RawDescriptionHelpFormatter} if raw_description else {}
+    ap = argparse.ArgumentParser(prog=prog, description=description, **kw)
+    ap.add_argument("--participant", default="1", help="shipped participant number/name or a TOML file")
+    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
+    ap.add_argument("--duration", type=float, default=duration, help="simulated time, s")
+    return ap
+
+
 def simulate_from_cli(ap: argparse.ArgumentParser, argv: Sequence[str] | None,
                       check: Callable[[argparse.Namespace], None] | None = None,
                       ) -> tuple[argparse.Namespace, SimResult] | int:
     """Parse ``argv`` with ``ap`` (which defines ``--participant``, ``--params`` and
-    ``--duration``), load the parameters (:func:`load_participant`, :func:`load_params`), run
+    ``--duration``, as :func:`sim_parser` makes it), load the parameters
+    (:func:`load_participant`, :func:`load_params`), run
     ``check(args)`` (raising ValueError on a bad argument), then simulate ``--duration`` s.
 
     Returns ``(args, result)``, or the exit status: argparse's (0 after ``--help``, 2 on a

@@ -61,7 +61,6 @@ Command line::
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import xml.etree.ElementTree as ET
@@ -436,16 +435,13 @@ def export_result(res, out_dir: str | Path, name: str = "walker", fine: bool = F
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m neuromech.opensim_export", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--participant", default="1", help="shipped participant number/name or a TOML file")
-    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
-    ap.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
+    from neuromech.inputs import sim_parser, simulate_from_cli
+
+    ap = sim_parser("python -m neuromech.opensim_export", __doc__)
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--name", default="walker", help="file name stem (default walker)")
     ap.add_argument("--every-step", action="store_true",
                     help="write every integrator step (default: the recorded samples, every 5 ms)")
-    from neuromech.inputs import simulate_from_cli
 
     run = simulate_from_cli(ap, argv)
     if isinstance(run, int):

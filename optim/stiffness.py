@@ -653,15 +653,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     import argparse
     import sys
 
-    ap = argparse.ArgumentParser(prog="python -m optim.stiffness", description=main.__doc__)
-    ap.add_argument("--participant", default="1", help="shipped participant number/name or a TOML file")
-    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
-    ap.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
+    from neuromech.inputs import sim_parser, simulate_from_cli
+
+    ap = sim_parser("python -m optim.stiffness", main.__doc__, raw_description=False)
     ap.add_argument("--leg", default="r", choices=("r", "l"))
     ap.add_argument("--n", type=int, default=101, help="samples per mean cycle (0..100 %%)")
     ap.add_argument("--out", default=None, help="folder for stiffness_table.{csv,md,json}")
     ap.add_argument("--verbose", action="store_true", help="print Ipopt's log")
-    from neuromech.inputs import simulate_from_cli
 
     def check(a: argparse.Namespace) -> None:
         if a.n < 5:

@@ -361,3 +361,12 @@ def test_config_field_checks_work_on_any_object_with_the_fields():
     for field, bad in (("dt", "abc"), ("substeps", 1.5), ("delay_ankle", None)):
         with pytest.raises(ValueError, match=field):
             check_config_fields(SimpleNamespace(**{**good, field: bad}))
+
+
+def test_sim_parser_gives_the_options_simulate_from_cli_reads_with_their_defaults():
+    from neuromech.inputs import sim_parser
+
+    args = sim_parser("prog", None, duration=5.0).parse_args([])
+    assert (args.participant, args.params, args.duration) == ("1", None, 5.0)
+    args = sim_parser("prog", None).parse_args(["--participant", "WBDS04", "--duration", "2.5"])
+    assert (args.participant, args.duration) == ("WBDS04", 2.5)
