@@ -1,5 +1,7 @@
-"""Every committed optimum (``results/<participant>/optimum.json``) walks 20 s without falling at
-1.2-1.35 m/s for its participant (one 20-s simulation each; none committed yet: skipped)."""
+"""Every committed optimum (``results/<participant>/optimum.json``, and the trial refit's
+``results/trial_refit/<participant>/optimum.json``) walks 20 s without falling at 1.2-1.35 m/s
+for its participant (one 20-s simulation each); the trial refit's also within its mechanism
+constraint."""
 
 from pathlib import Path
 
@@ -9,6 +11,7 @@ from optim.problem import SPEED_BAND
 
 ROOT = Path(__file__).resolve().parent.parent
 OPTIMA = sorted((ROOT / "results").glob("*/optimum.json"))
+TRIAL = sorted((ROOT / "results" / "trial_refit").glob("*/optimum.json"))
 
 
 @pytest.mark.parametrize("path", OPTIMA, ids=[p.parent.name for p in OPTIMA])
@@ -22,6 +25,23 @@ def test_committed_optimum_walks_in_the_band(path: Path) -> None:
     m = evaluate(p, 20.0)
     assert m.status == "completed", f"{participant}: {m.status} at {m.time_walked:.2f} s ({m.cause})"
     assert SPEED_BAND[0] <= m.speed <= SPEED_BAND[1], f"{participant}: {m.speed:.3f} m/s"
+
+
+@pytest.mark.parametrize("path", TRIAL, ids=[p.parent.name for p in TRIAL])
+def test_trial_refit_optimum_walks_in_the_band_within_its_mechanism_limit(path: Path) -> None:
+    import json
+
+    from eom.participant import body_params, load_participant, participant_file
+    from neuromech.inputs import load_params
+    from optim.evaluate import evaluate
+
+    participant = path.parent.name
+    cfg = json.loads((path.parent / "run.json").read_text())["config"]
+    p = load_params(path, body_params(load_participant(participant_file(participant))))
+    m = evaluate(p, 20.0, shape_weight=cfg["shape_weight"])
+    assert m.status == "completed", f"{participant}: {m.status} at {m.time_walked:.2f} s ({m.cause})"
+    assert SPEED_BAND[0] <= m.speed <= SPEED_BAND[1], f"{participant}: {m.speed:.3f} m/s"
+    assert m.mechanism is not None and m.mechanism <= cfg["mechanism_max"], (participant, m.mechanism)
 
 
 def test_candidates_ranked_by_the_papers_rule_and_robustness_required() -> None:
