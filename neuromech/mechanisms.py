@@ -154,6 +154,12 @@ def stance_fraction(res, leg: str = "r") -> float:
     return float(np.mean(fr))
 
 
+def after(res: SimResult, t_from: float) -> SimResult:
+    """The part of ``res`` from ``t_from`` (s) on (for measuring steady walking)."""
+    k = res.t >= t_from
+    return dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
+
+
 def mechanism_penalty(res: SimResult, t_from: float) -> float:
     """0 when the paper's gait cycle is there (after ``t_from``, both legs): every stride runs
     the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force
@@ -163,8 +169,7 @@ def mechanism_penalty(res: SimResult, t_from: float) -> float:
     at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded from within
     30-65 % of the cycle (0.01 per % outside, at most 0.2; 0.2 if never).  Averaged over the
     legs; 2 where it cannot be measured."""
-    k = res.t >= t_from
-    h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
+    h = after(res, t_from)
     pen = []
     try:
         for leg in ("r", "l"):
@@ -197,8 +202,7 @@ def shape_penalty(res: SimResult, t_from: float, stride_s: tuple[float, float] |
     human preferred stride rate ~54 strides/min, 1.1 s, J Exp Biol 210:3255; 2 per s outside;
     None: no stride term).  Averaged over the legs; 2
     where it cannot be measured."""
-    k = res.t >= t_from
-    h = dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
+    h = after(res, t_from)
     pen = []
     try:
         for leg in ("r", "l"):

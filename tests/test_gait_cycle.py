@@ -5,8 +5,6 @@ soleus driven by force feedback rising in late stance, hip ligament in late stan
 push-off) with the stance shape of the paper and of human walking (soleus force peak, knee
 flexion in loading response, stance fraction), for both shipped walkers."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -26,8 +24,7 @@ def _speed(res) -> float:
 
 
 def _steady(res, t_from: float = 5.0):
-    k = res.t >= t_from
-    return dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
+    return mechanisms.after(res, t_from)
 
 
 def test_nominal_set_walks_20_s_in_the_speed_band(nominal_walk):
