@@ -47,6 +47,8 @@ def _k(name: str, nominal: float, desc: str, src: str, lower: float = 0.1) -> Pa
 #: the paper's rule (Section II-E): "when the optimization reached an extreme value, the bound was
 #: expanded and the optimization was rerun".  Bounds expanded so, after the walk search reached them
 _WIDENED = "; lower bound 0.01x (0.1x was reached by the walk search, run s7, expanded by " + _EH + ")"
+_WIDENED12 = ("; lower bound 0.01x (0.1x was nearly reached by the walk search, runs s12 and p01, expanded by "
+              + _EH + ")")
 
 
 def _p(name, unit, desc, nominal, lower, upper, src, optimised=False) -> ParamSpec:
@@ -91,7 +93,7 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("HF_l_opt", "m", "hip flexor optimal fibre length", 0.22, 0.01, 0.5, _HIP_LOPT),
     _p("HF_v_max", "l_opt/s", "hip flexor maximum shortening velocity", 12.0, 1.0, 30.0, _GH + " (HFL)"),
     _p("HF_l_slack", "m", "hip flexor tendon slack length", 0.10, 0.01, 0.5, _GH + " (HFL)"),
-    _k("HF_k", 2000.0 / (0.04 * 0.10), "hip flexor tendon stiffness", _GH + " eps_ref = 0.04"),
+    _k("HF_k", 2000.0 / (0.04 * 0.10), "hip flexor tendon stiffness", _GH + " eps_ref = 0.04" + _WIDENED12, 0.01),
     _p("muscle_w", "l_opt", "force-length width", 0.56, 0.1, 1.5, _GH),
     _p("muscle_c", "-", "force-length value at 1 +- w", 0.05, 0.001, 0.5, _GH),
     _p("muscle_K", "-", "force-velocity curvature", 5.0, 1.0, 20.0, _GH),
@@ -102,9 +104,11 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        _GH + "; lower bound STIM_MIN: the muscle model floors stimulation and activation there"),
     # --- clutch springs (isometric muscle + linear tendon) ---------------------------
     _k("AD_k", _est_k("AD"), "ankle dorsiflexor (tibialis anterior) tendon stiffness", _EST),
-    _k("AKP_k", _est_k("AKP"), "ankle-knee posterior (gastrocnemius) tendon stiffness", _EST),
+    _k("AKP_k", _est_k("AKP"), "ankle-knee posterior (gastrocnemius) tendon stiffness", _EST + _WIDENED12, 0.01),
     _k("KE_k", _est_k("KE"), "knee extensor (vasti) tendon stiffness", _EST),
-    _k("KF_k", _est_k("KF"), "knee flexor (biceps femoris short head) tendon stiffness", _EST + _WIDENED, 0.01),
+    _k("KF_k", _est_k("KF"), "knee flexor (biceps femoris short head) tendon stiffness",
+       _EST + "; lower bound 0.001x (0.1x and then 0.01x were reached by the walk search, runs s7 and s12, "
+       "expanded by " + _EH + ")", 0.001),
     _k("KHP_k", _est_k("KHP"), "knee-hip posterior (hamstrings) tendon stiffness", _EST),
     _k("KHA_k", _est_k("KHA"), "knee-hip anterior (rectus femoris) tendon stiffness", _EST + _WIDENED, 0.01),
     # maximum isometric force and fibre properties of the clutch units: only used for their
@@ -151,7 +155,9 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("APF_G_F", "-", "APF force feedback gain (on F/F_max)", 1.2, 0.0, 5.0, _GH + " G_SOL; " + _EH, True),
     _p("APF_G_V", "-", "APF velocity feedback gain (on shortening v/v_max)", 0.5, 0.0, 5.0, "assumed; " + _EH, True),
     _p("APF_G_L", "-", "APF length feedback gain (on l/l_opt)", 0.5, 0.0, 5.0, "assumed; " + _EH, True),
-    _p("APF_F_thr", "F_max", "APF force threshold", 0.0, 0.0, 5.0, "assumed; " + _EH, True),
+    _p("APF_F_thr", "F_max", "APF force threshold", 0.0, 0.0, 5.0,
+       "assumed; " + _EH + "; the lower bound 0 is physical (G&H use none; a negative threshold would be a "
+       "constant stimulation, which prestim is)", True),
     _p("APF_l_thr", "l_opt", "APF length threshold", 1.0, 0.0, 2.0, "assumed; " + _EH, True),
     # --- control: hip, stance (HAT balance) -------------------------------------------------
     _p("hat_Kp", "1/rad", "stance HAT pitch P gain (stimulation per rad)", 1.91, 0.0, 5.0, _GH + " k_p; " + _EH, True),
@@ -162,11 +168,13 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     # --- control: hip, swing (thigh PD, two references switched at max knee extension) -----
     _p("thigh_Kp", "1/rad", "swing thigh angle P gain", 2.0, 0.0, 5.0, "assumed; " + _EH, True),
     _p("thigh_Kd", "s/rad", "swing thigh angle D gain", 0.3, 0.0, 5.0, "assumed; " + _EH, True),
-    _p("thigh_ref1", "rad", "thigh angle reference before max knee extension (forward +)", 0.45, -1.0, 1.5,
-       "assumed: Winter 1991 peak thigh flexion", True),
+    _p("thigh_ref1", "rad", "thigh angle reference before max knee extension (forward +)", 0.45, -1.0, 2.0,
+       "assumed: Winter 1991 peak thigh flexion; upper bound 2.0 rad (~115 deg, about the hip's flexion range; "
+       "1.5 was reached by the walk search, run s12, expanded by " + _EH + ")", True),
     _p("thigh_retract", "rad", "swing retraction after max knee extension: reference thigh_ref1 - this", 0.1,
-       0.0, 1.5, "assumed; the paper's second reference angle, written as a difference so it is the smaller; "
-       "upper bound 1.5 (1.0 was nearly reached by the walk search, run s7, expanded by " + _EH + ")", True),
+       0.0, 2.5, "assumed; the paper's second reference angle, written as a difference so it is the smaller; "
+       "upper bound 2.5 (1.0 and then 1.5 were reached by the walk search, runs s7 and p01, expanded by "
+       + _EH + ")", True),
     # --- control: ankle in swing (low-gain PD torque) ------------------------------------
     _p("ankle_Kp", "N m/rad", "swing ankle PD stiffness", 5.0, 0.0, 50.0,
        "assumed; gain bound 0-50 N m/rad (the paper's 0-5 is for dimensionless gains)", True),
