@@ -154,23 +154,12 @@ def evaluate(args) -> tuple[float, list]:
     return max(r["cost"] for r in runs), runs
 
 
-def main(argv: list[str] | None = None) -> int:
-    import cma
-
-    ap = argparse.ArgumentParser(prog="python -m studies.walk_search", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", required=True, help="run folder (checkpoint, best.json, log)")
-    ap.add_argument("--bodies", default="nominal,p01")
+def add_cost_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options that define the cost (module docstring), shared by the search and
+    ``studies.bound_check``."""
     ap.add_argument("--duration", type=float, default=20.0)
-    ap.add_argument("--evals", type=int, default=20000)
-    ap.add_argument("--sigma", type=float, default=0.15)
-    ap.add_argument("--popsize", type=int, default=16)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--start", default=None, help="JSON {name: value} start (default: nominal)")
     ap.add_argument("--robust-dt", type=float, default=0.0, help="also require walking at this dt (s)")
     ap.add_argument("--robust-speeds", default="1.3", help="initial speeds (m/s), comma separated")
-    ap.add_argument("--target", type=float, default=0.0, help="stop once the best cost is at or below this")
     ap.add_argument("--mech-weight", type=float, default=0.5, help="weight of the mechanism penalty m")
     ap.add_argument("--shape-weight", type=float, default=0.0,
                     help="weight of the stance-shape penalty (soleus peak, stance knee, stance fraction)")
@@ -178,18 +167,40 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cot-weight", type=float, default=0.1, help="weight of the COT in a completed walk's cost")
     ap.add_argument("--stride-range", default="1.0,1.25",
                     help="shape penalty: the stride time range (s), 'lo,hi', or 'none' for no stride term")
+
+
+def cost_settings(args: argparse.Namespace) -> tuple[list[float], dict]:
+    """(initial speeds, cost weights) from the options of :func:`add_cost_arguments`."""
+    stride = None if args.stride_range == "none" else tuple(float(v) for v in args.stride_range.split(","))
+    weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight, "cot": args.cot_weight,
+               "stride": stride}
+    return [float(s) for s in args.robust_speeds.split(",")], weights
+
+
+def main(argv: list[str] | None = None) -> int:
+    import cma
+
+    ap = argparse.ArgumentParser(prog="python -m studies.walk_search", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True, help="run folder (checkpoint, best.json, log)")
+    ap.add_argument("--bodies", default="nominal,p01")
+    ap.add_argument("--evals", type=int, default=20000)
+    ap.add_argument("--sigma", type=float, default=0.15)
+    ap.add_argument("--popsize", type=int, default=16)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--start", default=None, help="JSON {name: value} start (default: nominal)")
+    ap.add_argument("--target", type=float, default=0.0, help="stop once the best cost is at or below this")
+    add_cost_arguments(ap)
     ap.add_argument("--resume", action="store_true")
     try:
         args = ap.parse_args(argv)
     except SystemExit as e:  # a usage error (2) or --help (0)
         return int(e.code or 0)
-    stride = None if args.stride_range == "none" else tuple(float(v) for v in args.stride_range.split(","))
-    weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight, "cot": args.cot_weight,
-               "stride": stride}
+    speeds, weights = cost_settings(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bodies = args.bodies.split(",")
-    speeds = [float(s) for s in args.robust_speeds.split(",")]
     ckpt = out / "checkpoint.pkl"
     if args.resume and ckpt.exists():
         es, best = pickle.loads(ckpt.read_bytes())

@@ -1,0 +1,44 @@
+"""studies.bound_check: which bound parameters bind, which are flat."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from neuromech.params import OPTIMISED, TUNED
+from studies.bound_check import main, near_bounds, verdict
+
+
+def test_near_bounds_finds_both_ends_with_their_inward_direction() -> None:
+    u = np.array([0.0, 0.5, 0.99, 0.02, 0.97])
+    assert near_bounds(u, 0.02) == [(0, 1), (2, -1), (3, 1)]
+
+
+def test_verdict_tells_binding_flat_and_interior_apart() -> None:
+    assert verdict(1.0, [1.01, 0.995], tol=0.02) == "flat"
+    assert verdict(1.0, [1.1, 1.5], tol=0.02) == "binds"
+    assert verdict(1.0, [0.9, 1.2], tol=0.02) == "interior"
+
+
+def test_cli_reports_each_bound_parameter_of_a_set(tmp_path: Path) -> None:
+    values = dict(TUNED)
+    values["KF_k"] = 0.0  # clipped to its lower bound by to_unit: u = 0
+    src = tmp_path / "set.json"
+    src.write_text(json.dumps(values))
+    out = tmp_path / "table.json"
+    assert main(["--values", str(src), "--duration", "0.3", "--out", str(out)]) == 0
+    table = json.loads(out.read_text())
+    names = [r["name"] for r in table["rows"]]
+    assert "KF_k" in names and "APF_F_thr" in names
+    row = table["rows"][names.index("KF_k")]
+    assert row["bound"] == "lower" and row["inward_values"][0] > 0 and len(row["inward_costs"]) == 2
+
+
+def test_cli_names_the_missing_parameters(tmp_path: Path, capsys) -> None:
+    src = tmp_path / "set.json"
+    src.write_text(json.dumps({k: v for k, v in TUNED.items() if k != "hat_Kp"}))
+    assert main(["--values", str(src)]) == 2
+    assert "hat_Kp" in capsys.readouterr().err
+    assert "hat_Kp" in OPTIMISED
