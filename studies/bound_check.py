@@ -14,6 +14,10 @@ reports
 * ``flat``: the cost changes by at most ``--tol``: the bound does not matter there;
 * ``interior``: moving inward costs less (the set is not a local optimum along it).
 
+``--names`` probes the named parameters on both sides instead (for a set found before a bound
+was widened: does the cost fall past the old bound?), each side reported as ``rises``, ``flat``
+or ``falls``.
+
     python -m studies.bound_check --values results/p01/walker.json --body p01 --duration 20 \\
         --robust-dt 1e-4 --robust-speeds 1.25,1.3,1.4 --mech-weight 1 --shape-weight 1 --r-weight 2 \\
         --stride-range none
@@ -33,7 +37,7 @@ import numpy as np
 from neuromech.params import OPTIMISED
 from studies.walk_search import add_cost_arguments, cost_settings, evaluate, from_unit, to_unit
 
-__all__ = ["near_bounds", "verdict", "main"]
+__all__ = ["near_bounds", "side", "verdict", "main"]
 
 
 def near_bounds(u: np.ndarray, near: float) -> list[tuple[int, int]]:
@@ -52,6 +56,14 @@ def verdict(base: float, inward: list[float], tol: float) -> str:
     return "interior" if np.min(d) < -tol else "binds"
 
 
+def side(base: float, costs: list[float], tol: float) -> str:
+    """``rises``, ``flat`` or ``falls``: the cost along one direction from the set."""
+    d = np.asarray(costs, float) - base
+    if np.min(d) < -tol:
+        return "falls"
+    return "flat" if np.all(np.abs(d) <= tol) else "rises"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bound_check", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -60,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--near", type=float, default=0.03, help="distance to a bound in unit coordinates")
     ap.add_argument("--steps", default="0.01,0.03", help="inward steps in unit coordinates, comma separated")
     ap.add_argument("--tol", type=float, default=0.02, help="cost change that counts")
+    ap.add_argument("--names", default=None, help="probe these parameters on both sides (comma separated)")
     ap.add_argument("--out", default=None, help="write the table as JSON here")
     add_cost_arguments(ap)
     try:
@@ -69,6 +82,11 @@ def main(argv: list[str] | None = None) -> int:
     data = json.loads(Path(args.values).read_text())
     values = data.get("values", data)
     missing = [n for n in OPTIMISED if n not in values]
+    names = args.names.split(",") if args.names else []
+    unknown = [n for n in names if n not in OPTIMISED]
+    if unknown:
+        print(f"{ap.prog}: error: --names: {unknown} are not optimisation parameters", file=sys.stderr)
+        return 2
     if missing:
         print(f"{ap.prog}: error: {args.values}: missing optimisation parameters {missing}", file=sys.stderr)
         return 2
@@ -81,20 +99,22 @@ def main(argv: list[str] | None = None) -> int:
 
     base = cost(u0)
     print(f"cost of the set: {base:.4f}")
+    probes = ([(OPTIMISED.index(n), d) for n in names for d in (1, -1)] if names
+              else near_bounds(u0, args.near))
     rows = []
-    for i, direction in near_bounds(u0, args.near):
-        inward = []
+    for i, direction in probes:
+        costs, x = [], []
         for s in steps:
             u = u0.copy()
             u[i] = np.clip(u0[i] + direction * s, 0.0, 1.0)
-            inward.append(cost(u))
-        x_in = [float(from_unit(np.clip(u0 + direction * s * np.eye(len(u0))[i], 0, 1))[i]) for s in steps]
+            costs.append(cost(u))
+            x.append(float(from_unit(u)[i]))
         row = {"name": OPTIMISED[i], "value": float(values[OPTIMISED[i]]), "u": float(u0[i]),
-               "bound": "lower" if direction > 0 else "upper", "inward_values": x_in,
-               "inward_costs": inward, "verdict": verdict(base, inward, args.tol)}
+               "direction": "up" if direction > 0 else "down", "values": x, "costs": costs,
+               "verdict": side(base, costs, args.tol) if names else verdict(base, costs, args.tol)}
         rows.append(row)
-        print(f"{row['name']:14s} {row['value']:12.5g} u={row['u']:.3f} ({row['bound']})  "
-              + "  ".join(f"{x:.4g}: {c:.4f}" for x, c in zip(x_in, inward)) + f"  -> {row['verdict']}",
+        print(f"{row['name']:14s} {row['value']:12.5g} u={row['u']:.3f} {row['direction']:4s}  "
+              + "  ".join(f"{xi:.4g}: {c:.4f}" for xi, c in zip(x, costs)) + f"  -> {row['verdict']}",
               flush=True)
     if args.out:
         Path(args.out).write_text(json.dumps({"base_cost": base, "rows": rows}, indent=1))

@@ -8,12 +8,18 @@ from pathlib import Path
 import numpy as np
 
 from neuromech.params import OPTIMISED, TUNED
-from studies.bound_check import main, near_bounds, verdict
+from studies.bound_check import main, near_bounds, side, verdict
 
 
 def test_near_bounds_finds_both_ends_with_their_inward_direction() -> None:
     u = np.array([0.0, 0.5, 0.99, 0.02, 0.97])
     assert near_bounds(u, 0.02) == [(0, 1), (2, -1), (3, 1)]
+
+
+def test_side_tells_rising_flat_and_falling_apart() -> None:
+    assert side(1.0, [1.01, 1.3], tol=0.02) == "rises"
+    assert side(1.0, [1.01, 0.99], tol=0.02) == "flat"
+    assert side(1.0, [1.2, 0.9], tol=0.02) == "falls"
 
 
 def test_verdict_tells_binding_flat_and_interior_apart() -> None:
@@ -33,7 +39,20 @@ def test_cli_reports_each_bound_parameter_of_a_set(tmp_path: Path) -> None:
     names = [r["name"] for r in table["rows"]]
     assert "KF_k" in names and "APF_F_thr" in names
     row = table["rows"][names.index("KF_k")]
-    assert row["bound"] == "lower" and row["inward_values"][0] > 0 and len(row["inward_costs"]) == 2
+    assert row["direction"] == "up" and row["values"][0] > 0 and len(row["costs"]) == 2
+    assert row["verdict"] in ("binds", "flat", "interior")
+
+
+def test_cli_probes_named_parameters_on_both_sides(tmp_path: Path) -> None:
+    src = tmp_path / "set.json"
+    src.write_text(json.dumps(TUNED))
+    out = tmp_path / "table.json"
+    assert main(["--values", str(src), "--duration", "0.3", "--names", "hat_Kp", "--steps", "0.01",
+                 "--out", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["name"], r["direction"]) for r in rows] == [("hat_Kp", "up"), ("hat_Kp", "down")]
+    assert rows[0]["values"][0] > TUNED["hat_Kp"] > rows[1]["values"][0]
+    assert all(r["verdict"] in ("rises", "flat", "falls") for r in rows)
 
 
 def test_cli_names_the_missing_parameters(tmp_path: Path, capsys) -> None:
