@@ -91,11 +91,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{ap.prog}: error: {args.values}: missing optimisation parameters {missing}", file=sys.stderr)
         return 2
     steps = [float(s) for s in args.steps.split(",")]
-    speeds, weights = cost_settings(args)
+    try:
+        speeds, weights, perturb = cost_settings(args)
+    except ValueError as e:
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
     u0 = to_unit(np.array([values[n] for n in OPTIMISED], float))
 
     def cost(u: np.ndarray) -> float:
-        return evaluate((u, [args.body], args.duration, args.robust_dt, speeds, weights))[0]
+        return evaluate((u, [args.body], args.duration, args.robust_dt, speeds, weights, perturb))[0]
 
     base = cost(u0)
     print(f"cost of the set: {base:.4f}")

@@ -19,7 +19,9 @@ Cost of one simulation (lower is better; a fall always costs more than a complet
   0.5; ``--shape-weight`` w_s, default 0; ``--r-weight`` w_R, default 0.5; ``--cot-weight``
   w_c, default 0.1)
 
-with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  Parameters are searched in
+with ``band(v)`` the distance (m/s) of v outside 1.2-1.35 m/s.  ``--perturb sigma`` adds the
+robustness of a set to its own parameters: ``--perturb-weight`` times the mean excess cost of
+``--perturb-n`` runs with every unit coordinate moved by a normal draw of SD sigma.  Parameters are searched in
 [0, 1] per bound, log-scaled where the upper bound is 10x the lower or more.  A checkpoint
 (CMA state, best set) is written every generation; ``--resume`` continues from it.
 
@@ -33,6 +35,7 @@ import json
 import math
 import os
 import pickle
+import sys
 import time
 from pathlib import Path
 
@@ -138,8 +141,21 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech, "shape": shape}
 
 
+def perturbations(u: np.ndarray, sigma: float, n: int) -> np.ndarray:
+    """``n`` copies of the unit coordinates ``u`` with independent normal perturbations of SD
+    ``sigma`` (clipped to [0, 1]); the draw is seeded by ``u`` itself, so an evaluation is
+    reproducible while different candidates see different perturbations."""
+    rng = np.random.default_rng(np.frombuffer(np.asarray(u, np.float64).tobytes(), np.uint64))
+    return np.clip(u + sigma * rng.standard_normal((n, len(u))), 0.0, 1.0)
+
+
 def evaluate(args) -> tuple[float, list]:
-    u, bodies, duration, robust_dt, speeds, weights = args
+    """Cost of the unit coordinates ``u``: the worst of its runs (module docstring), plus, with
+    ``perturb = (sigma, n, weight)``, ``weight`` times the mean excess cost of ``n`` runs of
+    perturbed copies (:func:`perturbations`; first body, first initial speed, default step):
+    a walker that falls when its parameters move by ``sigma`` in unit coordinates costs more."""
+    u, bodies, duration, robust_dt, speeds, weights, *rest = args
+    perturb = rest[0] if rest else None
     MECH_WEIGHT.update(weights)
     values = dict(zip(OPTIMISED, from_unit(u)))
     runs = []
@@ -151,7 +167,17 @@ def evaluate(args) -> tuple[float, list]:
     if robust_dt:
         for b in bodies:
             runs.append(run_one(values, b, duration, dt=robust_dt))
-    return max(r["cost"] for r in runs), runs
+    cost = max(r["cost"] for r in runs)
+    if perturb and perturb[1] > 0 and cost < 3.0:
+        sigma, n, weight = perturb
+        excess = []
+        for up in perturbations(u, sigma, int(n)):
+            r = run_one(dict(zip(OPTIMISED, from_unit(up))), bodies[0], duration, speed=speeds[0])
+            r["perturbed"] = True
+            runs.append(r)
+            excess.append(max(r["cost"] - cost, 0.0))
+        cost += weight * float(np.mean(excess))
+    return cost, runs
 
 
 def add_cost_arguments(ap: argparse.ArgumentParser) -> None:
@@ -167,14 +193,23 @@ def add_cost_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--cot-weight", type=float, default=0.1, help="weight of the COT in a completed walk's cost")
     ap.add_argument("--stride-range", default="1.0,1.25",
                     help="shape penalty: the stride time range (s), 'lo,hi', or 'none' for no stride term")
+    ap.add_argument("--perturb", type=float, default=0.0,
+                    help="SD of the parameter perturbations (unit coordinates; 0: none)")
+    ap.add_argument("--perturb-n", type=int, default=2, help="perturbed runs per evaluation")
+    ap.add_argument("--perturb-weight", type=float, default=0.5, help="weight of their mean excess cost")
 
 
-def cost_settings(args: argparse.Namespace) -> tuple[list[float], dict]:
-    """(initial speeds, cost weights) from the options of :func:`add_cost_arguments`."""
+def cost_settings(args: argparse.Namespace) -> tuple[list[float], dict, tuple | None]:
+    """(initial speeds, cost weights, perturbation (sigma, n, weight) or None) from the options
+    of :func:`add_cost_arguments`."""
     stride = None if args.stride_range == "none" else tuple(float(v) for v in args.stride_range.split(","))
     weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight, "cot": args.cot_weight,
                "stride": stride}
-    return [float(s) for s in args.robust_speeds.split(",")], weights
+    if args.perturb < 0 or args.perturb_n < 0 or args.perturb_weight < 0:
+        raise ValueError(f"--perturb, --perturb-n, --perturb-weight must be >= 0, got {args.perturb}, "
+                         f"{args.perturb_n}, {args.perturb_weight}")
+    perturb = (args.perturb, args.perturb_n, args.perturb_weight) if args.perturb > 0 else None
+    return [float(s) for s in args.robust_speeds.split(",")], weights, perturb
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -197,7 +232,11 @@ def main(argv: list[str] | None = None) -> int:
         args = ap.parse_args(argv)
     except SystemExit as e:  # a usage error (2) or --help (0)
         return int(e.code or 0)
-    speeds, weights = cost_settings(args)
+    try:
+        speeds, weights, perturb = cost_settings(args)
+    except ValueError as e:
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bodies = args.bodies.split(",")
@@ -220,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     with get_context("spawn").Pool(args.workers) as pool:
         while es.countevals < args.evals and not es.stop() and best["cost"] > args.target:
             U = es.ask()
-            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, weights)
+            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, weights, perturb)
                                       for u in U])
             costs = [c for c, _ in res]
             es.tell(U, costs)
