@@ -21,7 +21,7 @@ from neuromech.params import nominal_params, validate
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
-__all__ = ["load_params", "load_participant", "sim_parser", "simulate_from_cli"]
+__all__ = ["NOMINAL", "load_body", "load_params", "load_participant", "sim_parser", "simulate_from_cli"]
 
 
 def load_participant(which: int | str | Path):
@@ -50,6 +50,16 @@ def load_participant(which: int | str | Path):
     except (ValueError, OSError) as e:
         msg = str(e)
         raise ValueError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+
+
+#: the ``--participant`` value for the nominal body (Geyer & Herr's 80 kg model, ``eom/params.py``)
+NOMINAL = "nominal"
+
+
+def load_body(which: int | str | Path):
+    """:func:`load_participant`, or None for ``"nominal"`` (the nominal 80 kg body, whose
+    parameters ``nominal_params()`` are): what ``--participant`` names."""
+    return None if str(which).strip().lower() == NOMINAL else load_participant(which)
 
 
 def _reject_duplicates(pairs):
@@ -107,7 +117,8 @@ def sim_parser(prog: str, description: str | None, duration: float = 20.0,
     (default 1), ``--params`` and ``--duration`` (s, default ``duration``)."""
     kw = {"formatter_class": argparse.RawDescriptionHelpFormatter} if raw_description else {}
     ap = argparse.ArgumentParser(prog=prog, description=description, **kw)
-    ap.add_argument("--participant", default="1", help="shipped participant number/name or a TOML file")
+    ap.add_argument("--participant", default="1",
+                    help="shipped participant number/name, a TOML file, or 'nominal' (the 80 kg body)")
     ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
     ap.add_argument("--duration", type=float, default=duration, help="simulated time, s")
     return ap
@@ -118,7 +129,7 @@ def simulate_from_cli(ap: argparse.ArgumentParser, argv: Sequence[str] | None,
                       ) -> tuple[argparse.Namespace, SimResult] | int:
     """Parse ``argv`` with ``ap`` (which defines ``--participant``, ``--params`` and
     ``--duration``, as :func:`sim_parser` makes it), load the parameters
-    (:func:`load_participant`, :func:`load_params`), run
+    (:func:`load_body`, :func:`load_params`), run
     ``check(args)`` (raising ValueError on a bad argument), then simulate ``--duration`` s.
 
     Returns ``(args, result)``, or the exit status: argparse's (0 after ``--help``, 2 on a
@@ -133,7 +144,7 @@ def simulate_from_cli(ap: argparse.ArgumentParser, argv: Sequence[str] | None,
     from neuromech.runner import simulate
 
     try:
-        p = load_params(args.params, load_participant(args.participant))
+        p = load_params(args.params, load_body(args.participant))
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ValueError(f"--duration {args.duration}: must be a finite number of seconds > 0")
         if check is not None:

@@ -3,6 +3,7 @@
 ::
 
     python -m neuromech.simulate --participant 1 --params FILE --duration 20 --out DIR
+    python -m neuromech.simulate --participant nominal --duration 20 --out DIR   # the shipped walker
     neuromech-simulate --participant 1 --params FILE --duration 20 --out DIR
 
 Every bad argument or file gives exit status 2 and one line naming it, before any
@@ -24,7 +25,7 @@ import os
 import sys
 from pathlib import Path
 
-from neuromech.inputs import load_params, load_participant
+from neuromech.inputs import load_body, load_params
 from neuromech.runner import (
     FALL_HIP_FRACTION,
     FALL_PITCH,
@@ -67,7 +68,8 @@ def _parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="python -m neuromech.simulate", description=__doc__,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--participant", default="1",
-                    help="shipped participant number or name (1, WBDS01) or a TOML file (*.toml)")
+                    help="shipped participant number or name (1, WBDS01), a TOML file (*.toml), "
+                         "or 'nominal' (the 80 kg body the shipped walker was found for)")
     ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
     ap.add_argument("--duration", default="20", help=f"simulated time, s, in (0, {MAX_DURATION:g}]")
     ap.add_argument("--out", required=True, help="output folder (replaced atomically by the new run)")
@@ -122,7 +124,7 @@ def _check_inputs(args):
         raise UsageError(f"--dt: {e}") from None
     out = _check_out(args.out)
     try:
-        part = load_participant(args.participant)
+        part = load_body(args.participant)
     except ValueError as e:
         raise UsageError(f"--participant: {e}") from None
     try:

@@ -66,3 +66,18 @@ def test_plot_run_writes_a_png(tmp_path):
     path = plot_run(simulate(nominal_params(), 0.5), tmp_path / "run.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert path.stat().st_size > 10_000
+
+
+def test_participant_nominal_runs_the_shipped_walker_on_the_80_kg_body(tmp_path):
+    from neuromech.simulate import main
+
+    out = tmp_path / "nominal"
+    assert main(["--participant", "nominal", "--duration", "3", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "participant" not in summary and not summary["fell"]
+    ref = summarize(simulate(nominal_params(), 3.0))
+    assert summary["distance_m"] == pytest.approx(ref["distance_m"], rel=1e-9)
+    # a participant's body walks a different distance with the same control parameters
+    other = tmp_path / "p1"
+    assert main(["--participant", "1", "--duration", "3", "--out", str(other)]) == 0
+    assert json.loads((other / "summary.json").read_text())["distance_m"] != pytest.approx(ref["distance_m"])
