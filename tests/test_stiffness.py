@@ -13,6 +13,7 @@ import pytest
 
 from optim.stiffness import (
     CLUTCH_UNITS,
+    MAX_ITER,
     SMOOTH_EPS,
     UnitCycle,
     cycles_from_simulation,
@@ -216,12 +217,13 @@ def test_infeasible_force_is_reported_with_ipopt_status_and_no_numbers():
 def test_slipped_clutch_at_its_force_cap_is_infeasible_and_reported():
     """The walker's clutch holds at most F_max and slips beyond (neuromech.clutch): a spring force
     that would reach 1.3 F_max, cut at F_max.  A Hill CE with activation <= 1 cannot hold F_max
-    once the slip has moved the fibre off l_opt: no numbers, Ipopt's status, within the time."""
+    once the slip has moved the fibre off l_opt: no numbers, Ipopt's status, within its iteration
+    limit per start (wall time is measured by benchmarks, not asserted: it depends on the load)."""
     cy = spring_cycle(peak=1.3 * FMAX)
     r = reoptimise_unit(dataclasses.replace(cy, force=np.minimum(cy.force, FMAX)))
     assert not r.success and r.cot_ratio is None and r.stiffness_ratio is None
     assert r.status in ("Infeasible_Problem_Detected", "Maximum_Iterations_Exceeded", "Restoration_Failed")
-    assert r.solve_time_s < 5.0
+    assert r.solve_time_s >= 0.0 and all(st["iterations"] <= MAX_ITER for st in r.starts)
 
 
 def test_unloaded_unit_is_reported_without_numbers():
@@ -349,7 +351,8 @@ def test_cycles_from_simulation_and_table():
     assert [r.unit for r in rows] == list(CLUTCH_UNITS)
     for r in rows:
         assert r.success, (r.unit, r.status)
-        assert r.cot_ratio > 0 and r.stiffness_ratio > 0 and r.solve_time_s < 5.0  # forces not spring-like here
+        assert r.cot_ratio > 0 and r.stiffness_ratio > 0  # forces not spring-like here
+        assert r.iterations < MAX_ITER * len(r.starts) and r.solve_time_s >= 0.0
         assert set(r.row()) >= {"unit", "stiffness_ratio", "cot_ratio", "iterations", "status", "solve_time_s"}
     d_e = sum(r.energy_opt_J - r.energy_iso_J for r in rows)
     assert tab["cot_reestimated"] == pytest.approx(0.35 + 2 * d_e / (80.0 * 9.81 * 1.3))
