@@ -1,47 +1,60 @@
-"""Every committed optimum (``results/<participant>/optimum.json``, and the trial refit's
-``results/trial_refit/<participant>/optimum.json``) walks 20 s without falling at 1.2-1.35 m/s
-for its participant (one 20-s simulation each); the trial refit's also within its mechanism
-constraint."""
+"""The published optima (``results/<participant>/optimum.json``, the nine WBDS participants
+fitted with the NSGA-II mechanism constraint) each walk 20 s without falling at 1.2-1.35 m/s
+for their participant within their run's mechanism limit (one 20-s simulation each); the
+previous unconstrained fits kept for comparison (``results/unconstrained/<participant>/``)
+still walk in the band, and their mechanism measure is over that limit (the reason they were
+replaced)."""
 
+import json
 from pathlib import Path
 
 import pytest
 
 from optim.problem import SPEED_BAND
+from studies.fit_participants import PARTICIPANTS
 
 ROOT = Path(__file__).resolve().parent.parent
-OPTIMA = sorted((ROOT / "results").glob("*/optimum.json"))
-TRIAL = sorted((ROOT / "results" / "trial_refit").glob("*/optimum.json"))
+PUBLISHED = [ROOT / "results" / name for name in PARTICIPANTS]
+UNCONSTRAINED = [ROOT / "results" / "unconstrained" / name for name in PARTICIPANTS]
+#: the mechanism limit the unconstrained fits are measured against (the published runs' limit)
+MECHANISM_MAX = 0.2
 
 
-@pytest.mark.parametrize("path", OPTIMA, ids=[p.parent.name for p in OPTIMA])
-def test_committed_optimum_walks_in_the_band(path: Path) -> None:
+def _walk(folder: Path, shape_weight: float):
     from eom.participant import body_params, load_participant, participant_file
     from neuromech.inputs import load_params
     from optim.evaluate import evaluate
 
-    participant = path.parent.name
-    p = load_params(path, body_params(load_participant(participant_file(participant))))
-    m = evaluate(p, 20.0)
+    participant = folder.name
+    p = load_params(folder / "optimum.json", body_params(load_participant(participant_file(participant))))
+    m = evaluate(p, 20.0, shape_weight=shape_weight)
     assert m.status == "completed", f"{participant}: {m.status} at {m.time_walked:.2f} s ({m.cause})"
     assert SPEED_BAND[0] <= m.speed <= SPEED_BAND[1], f"{participant}: {m.speed:.3f} m/s"
+    return m
 
 
-@pytest.mark.parametrize("path", TRIAL, ids=[p.parent.name for p in TRIAL])
-def test_trial_refit_optimum_walks_in_the_band_within_its_mechanism_limit(path: Path) -> None:
-    import json
+def test_results_folder_holds_the_nine_published_fits_and_no_trial_folder() -> None:
+    names = sorted(p.parent.name for p in (ROOT / "results").glob("WBDS*/optimum.json"))
+    assert names == sorted(PARTICIPANTS)
+    assert sorted(p.parent.name for p in (ROOT / "results" / "unconstrained").glob("*/optimum.json")) == \
+        sorted(PARTICIPANTS)
+    assert not (ROOT / "results" / "trial_refit").exists()
 
-    from eom.participant import body_params, load_participant, participant_file
-    from neuromech.inputs import load_params
-    from optim.evaluate import evaluate
 
-    participant = path.parent.name
-    cfg = json.loads((path.parent / "run.json").read_text())["config"]
-    p = load_params(path, body_params(load_participant(participant_file(participant))))
-    m = evaluate(p, 20.0, shape_weight=cfg["shape_weight"])
-    assert m.status == "completed", f"{participant}: {m.status} at {m.time_walked:.2f} s ({m.cause})"
-    assert SPEED_BAND[0] <= m.speed <= SPEED_BAND[1], f"{participant}: {m.speed:.3f} m/s"
-    assert m.mechanism is not None and m.mechanism <= cfg["mechanism_max"], (participant, m.mechanism)
+@pytest.mark.parametrize("folder", PUBLISHED, ids=PARTICIPANTS)
+def test_published_optimum_walks_in_the_band_within_its_mechanism_limit(folder: Path) -> None:
+    cfg = json.loads((folder / "run.json").read_text())["config"]
+    assert cfg["mechanism_max"] == MECHANISM_MAX and cfg["shape_weight"] == 1.0, cfg
+    m = _walk(folder, cfg["shape_weight"])
+    assert m.mechanism is not None and m.mechanism <= cfg["mechanism_max"], (folder.name, m.mechanism)
+
+
+@pytest.mark.parametrize("folder", UNCONSTRAINED, ids=PARTICIPANTS)
+def test_unconstrained_optimum_walks_in_the_band_beyond_the_mechanism_limit(folder: Path) -> None:
+    cfg = json.loads((folder / "run.json").read_text())["config"]
+    assert "mechanism_max" not in cfg or cfg["mechanism_max"] is None, cfg
+    m = _walk(folder, 1.0)
+    assert m.mechanism is not None and m.mechanism > MECHANISM_MAX, (folder.name, m.mechanism)
 
 
 def test_candidates_ranked_by_the_papers_rule_and_robustness_required() -> None:
@@ -76,7 +89,6 @@ def test_archive_carries_m_and_optimum_respects_the_mechanism_limit(tmp_path: Pa
     """A run with mechanism_max = 0.2: the band walker over the limit (the best R) is infeasible,
     so neither in archive.csv nor the optimum; the archive rows carry m and its parts."""
     import csv
-    import json
 
     import numpy as np
 
