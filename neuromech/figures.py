@@ -218,7 +218,7 @@ def fig3_cot_r(panels: Sequence[tuple], path, human_cot: tuple[float, float] | N
         ax.set_title(f"participant {who}", fontsize=10)
         ax.set_xlabel("mean R")
         ax.set_ylabel("COT (J/(N m))")
-        ax.legend(fontsize=6, loc="upper left")
+        ax.legend(fontsize=6, loc="best")  # where it covers the fewest walkers
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.suptitle(title or "Cost of transport against mean R", fontsize=11)
