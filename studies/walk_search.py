@@ -63,6 +63,12 @@ def from_unit(u: np.ndarray) -> np.ndarray:
         return np.where(LOG, LO * np.exp(u * np.log(HI / LO)), LO + u * (HI - LO))
 
 
+def changed_bounds(lower: list[float], upper: list[float]) -> list[str]:
+    """Names of the optimisation parameters whose bounds differ from ``lower``, ``upper`` (a
+    checkpoint's)."""
+    return [sp.name for sp, lo, hi in zip(SPECS, lower, upper) if (lo, hi) != (sp.lower, sp.upper)]
+
+
 def band(v: float) -> float:
     return max(0.0, BAND[0] - v) + max(0.0, v - BAND[1])
 
@@ -242,7 +248,13 @@ def main(argv: list[str] | None = None) -> int:
     bodies = args.bodies.split(",")
     ckpt = out / "checkpoint.pkl"
     if args.resume and ckpt.exists():
-        es, best = pickle.loads(ckpt.read_bytes())
+        es, best, *bounds = pickle.loads(ckpt.read_bytes())
+        changed = changed_bounds(*bounds) if bounds else None
+        if changed:  # the CMA state is in unit coordinates of the bounds it was started with
+            print(f"{ap.prog}: error: {ckpt}: the bounds of {', '.join(changed)} changed since this search "
+                  f"started; its CMA state would be read on the new ones. Start a new search from its "
+                  f"best.json (--start) instead", file=sys.stderr)
+            return 2
         print(f"resumed at {es.countevals} evaluations, best cost {best['cost']:.4f}", flush=True)
     else:
         p0 = nominal_params()
@@ -268,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
                 best = {"cost": costs[i], "runs": res[i][1],
                         "values": dict(zip(OPTIMISED, map(float, from_unit(U[i]))))}
                 (out / "best.json").write_text(json.dumps(best, indent=1))
-            ckpt.write_bytes(pickle.dumps((es, best)))
+            ckpt.write_bytes(pickle.dumps((es, best, LO.tolist(), HI.tolist())))
             walked = sum(c < 3.0 for c in costs)
             line = (f"evals {es.countevals:6d} gen best {costs[i]:.3f} overall {best['cost']:.3f} "
                     f"walkers {walked}/{len(costs)} t {max(r[1][0].get('t', 0) for r in res):5.2f} "

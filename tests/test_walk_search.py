@@ -39,3 +39,19 @@ def test_perturbation_term_only_adds_cost_and_records_its_runs() -> None:
 def test_a_negative_perturbation_option_is_refused_by_name(tmp_path, capsys) -> None:
     assert main(["--out", str(tmp_path / "run"), "--perturb", "-0.1"]) == 2
     assert "--perturb" in capsys.readouterr().err
+
+
+def test_resume_refuses_a_checkpoint_started_on_other_bounds(tmp_path, capsys) -> None:
+    import pickle
+
+    from studies.walk_search import HI, LO, changed_bounds
+
+    assert changed_bounds(LO.tolist(), HI.tolist()) == []
+    lo = LO.tolist()
+    lo[OPTIMISED.index("KF_k")] *= 10
+    assert changed_bounds(lo, HI.tolist()) == ["KF_k"]
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoint.pkl").write_bytes(pickle.dumps((None, {"cost": 1.0}, lo, HI.tolist())))
+    assert main(["--out", str(run), "--resume"]) == 2
+    assert "KF_k" in capsys.readouterr().err
