@@ -21,3 +21,24 @@ def test_table_marks_the_papers_28_parameters_and_nominal_is_within_bounds():
 def test_docs_parameter_table_is_generated_from_the_code():
     doc = Path(__file__).parent.parent / "docs" / "parameters.md"
     assert doc.read_text() == markdown_table(), "run: python -m neuromech.params > docs/parameters.md"
+
+
+#: shipped walker parameters allowed within 3 % of a bound (in the search's unit coordinates),
+#: each with its reason
+AT_BOUND_WITH_REASON = {"APF_F_thr": "lower bound 0 is physical: G&H use no threshold"}
+
+
+def test_shipped_walkers_sit_inside_their_bounds_except_where_a_reason_is_recorded():
+    """The paper's rule: a bound the search reached is widened and the search rerun
+    (docs/parameters.md names each widened bound)."""
+    import json
+
+    from neuromech.params import TUNED
+    from studies.walk_search import to_unit
+
+    root = Path(__file__).parent.parent
+    walkers = {"nominal": TUNED, "p01": json.loads((root / "results" / "p01" / "walker.json").read_text())}
+    for who, values in walkers.items():
+        u = to_unit(np.array([values[n] for n in OPTIMISED]))
+        near = {n for n, ui in zip(OPTIMISED, u) if min(ui, 1.0 - ui) < 0.03}
+        assert near <= set(AT_BOUND_WITH_REASON), (who, sorted(near - set(AT_BOUND_WITH_REASON)))
