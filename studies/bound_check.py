@@ -14,6 +14,10 @@ reports
 * ``flat``: the cost changes by at most ``--tol``: the bound does not matter there;
 * ``interior``: moving inward costs less (the set is not a local optimum along it).
 
+``--random N --sigma SD`` also runs N copies with every unit coordinate perturbed by a normal
+draw of SD (``studies.walk_search.perturbations``; first initial speed, default step) and reports
+how many fall: how wide the set's basin is.
+
 ``--names`` probes the named parameters on both sides instead (for a set found before a bound
 was widened: does the cost fall past the old bound?), each side reported as ``rises``, ``flat``
 or ``falls``.
@@ -35,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from neuromech.params import OPTIMISED
-from studies.walk_search import add_cost_arguments, cost_settings, evaluate, from_unit, to_unit
+from studies.walk_search import add_cost_arguments, cost_settings, evaluate, from_unit, perturbations, run_one, to_unit
 
 __all__ = ["near_bounds", "side", "verdict", "main"]
 
@@ -73,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", default="0.01,0.03", help="inward steps in unit coordinates, comma separated")
     ap.add_argument("--tol", type=float, default=0.02, help="cost change that counts")
     ap.add_argument("--names", default=None, help="probe these parameters on both sides (comma separated)")
+    ap.add_argument("--random", type=int, default=0, help="random perturbed runs (0: none)")
+    ap.add_argument("--sigma", type=float, default=0.01, help="SD of the random perturbations (unit coordinates)")
     ap.add_argument("--out", default=None, help="write the table as JSON here")
     add_cost_arguments(ap)
     try:
@@ -120,8 +126,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{row['name']:14s} {row['value']:12.5g} u={row['u']:.3f} {row['direction']:4s}  "
               + "  ".join(f"{xi:.4g}: {c:.4f}" for xi, c in zip(x, costs)) + f"  -> {row['verdict']}",
               flush=True)
+    table = {"base_cost": base, "rows": rows}
+    if args.random > 0:
+        costs = [run_one(dict(zip(OPTIMISED, from_unit(up))), args.body, args.duration, speed=speeds[0])["cost"]
+                 for up in perturbations(u0, args.sigma, args.random)]
+        fell = sum(c >= 3.0 for c in costs)
+        table["random"] = {"sigma": args.sigma, "n": args.random, "fell": fell, "costs": costs}
+        print(f"random perturbations, SD {args.sigma:g}: {fell} of {args.random} fell; "
+              f"median cost of the others {np.median([c for c in costs if c < 3.0] or [np.nan]):.4f}")
     if args.out:
-        Path(args.out).write_text(json.dumps({"base_cost": base, "rows": rows}, indent=1))
+        Path(args.out).write_text(json.dumps(table, indent=1))
     return 0
 
 

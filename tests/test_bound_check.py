@@ -61,3 +61,14 @@ def test_cli_names_the_missing_parameters(tmp_path: Path, capsys) -> None:
     assert main(["--values", str(src)]) == 2
     assert "hat_Kp" in capsys.readouterr().err
     assert "hat_Kp" in OPTIMISED
+
+
+def test_cli_counts_falls_of_random_perturbations(tmp_path: Path) -> None:
+    src = tmp_path / "set.json"
+    src.write_text(json.dumps(TUNED))
+    out = tmp_path / "table.json"
+    assert main(["--values", str(src), "--duration", "0.3", "--random", "3", "--sigma", "0.01",
+                 "--out", str(out)]) == 0
+    rnd = json.loads(out.read_text())["random"]
+    assert rnd["n"] == 3 and len(rnd["costs"]) == 3 and 0 <= rnd["fell"] <= 3
+    assert rnd["fell"] == sum(c >= 3.0 for c in rnd["costs"])
