@@ -185,6 +185,11 @@ def run(cfg: RunConfig, resume: bool = False, out=None, command: str | None = No
             _, algorithm, state = ck
             algorithm.problem.spec = spec  # identical (checked), but re-bound to this process
             problem = algorithm.problem
+            widened = _adopt_widened_bounds(problem, WalkingProblem(spec))
+            if widened:
+                store.set(f"bounds_widened_{session}", {"generation": state["generation"], "bounds": widened})
+                print(f"resume: bounds widened since generation {state['generation']} "
+                      f"({', '.join(widened)}); the search continues in the new ones", file=out, flush=True)
         else:
             algorithm = NSGA2(pop_size=cfg.pop_size, sampling=initial_sampling(cfg, problem),
                               eliminate_duplicates=True)
@@ -208,6 +213,25 @@ def run(cfg: RunConfig, resume: bool = False, out=None, command: str | None = No
         return summary
     finally:
         store.close()
+
+
+def _adopt_widened_bounds(problem: WalkingProblem, fresh: WalkingProblem) -> dict[str, list[float]]:
+    """A resumed run's problem keeps the bounds it was pickled with.  Where the code's bounds
+    (``neuromech/params.py``) were widened since, by the paper's rule (Section II-E: a bound the
+    optimisation reached is expanded and the optimisation rerun), adopt them: the design
+    variables are the parameters themselves (or their log10), so the population keeps its
+    meaning.  Returns ``{name: [old lower, old upper, new lower, new upper]}`` of the widened
+    ones; a narrowed bound raises ConfigError naming it (its population could lie outside)."""
+    old, new = problem.scaling, fresh.scaling
+    changed = {n: [float(a), float(b), float(c), float(d)]
+               for n, a, b, c, d in zip(new.names, old.lower, old.upper, new.lower, new.upper) if (a, b) != (c, d)}
+    narrowed = sorted(n for n, (a, b, c, d) in changed.items() if c > a or d < b)
+    if narrowed:
+        raise ConfigError(f"--resume: the bounds of {narrowed} are narrower than when the run started; a "
+                          "resumed run may only widen them (start a new run for narrower bounds)")
+    if changed:
+        problem.scaling, problem.xl, problem.xu = new, fresh.xl, fresh.xu
+    return changed
 
 
 def _spec_json(spec: ProblemSpec, cfg: RunConfig) -> dict:

@@ -394,3 +394,52 @@ def test_shipped_configs_are_valid() -> None:
         cfg = load_config(p)
         assert cfg.participant == p.stem and cfg.out == (ROOT / "runs" / p.stem).resolve()
         assert cfg.pop_size == 100 and cfg.budget.stall_generations == 10 and cfg.start == ()
+
+
+def _narrow_kf(monkeypatch) -> None:
+    """Make the code's KF_k lower bound 10x higher (as before a widening)."""
+    import neuromech.params as P
+    from neuromech.params import OPTIMISED
+
+    real = P.optimised_bounds
+
+    def narrower():
+        lo, hi = real()
+        lo = lo.copy()
+        lo[OPTIMISED.index("KF_k")] *= 10.0
+        return lo, hi
+
+    monkeypatch.setattr(P, "optimised_bounds", narrower)
+
+
+def test_resume_continues_in_bounds_widened_since_the_run_started(tmp_path: Path, monkeypatch) -> None:
+    """The paper's rule (a bound reached is expanded and the optimisation rerun): a resumed run
+    adopts the widened bounds of the code, records them, and its new generations may use them."""
+    from neuromech.params import OPTIMISED, optimised_bounds
+
+    path = _config(tmp_path, budget={"generations": 1})
+    with monkeypatch.context() as m:
+        _narrow_kf(m)
+        run(load_config(path), out=open(os.devnull, "w"))
+    path = _config(tmp_path, budget={"generations": 2})
+    log = tmp_path / "log.txt"
+    with open(log, "w") as fh:
+        run(load_config(path), resume=True, out=fh)
+    assert "bounds widened since generation 1 (KF_k)" in log.read_text()
+    store = Store(tmp_path / "run")
+    try:
+        rec = store.get("bounds_widened_2")
+        _, algorithm, _ = store.last_checkpoint()
+    finally:
+        store.close()
+    lo = optimised_bounds()[0][OPTIMISED.index("KF_k")]
+    assert rec["generation"] == 1 and rec["bounds"]["KF_k"][0] == pytest.approx(10 * lo)
+    assert rec["bounds"]["KF_k"][2] == pytest.approx(lo)
+    assert algorithm.problem.xl[OPTIMISED.index("KF_k")] == pytest.approx(np.log10(lo))
+
+
+def test_resume_refuses_bounds_narrowed_since_the_run_started(tmp_path: Path, monkeypatch) -> None:
+    run(load_config(_config(tmp_path, budget={"generations": 1})), out=open(os.devnull, "w"))
+    _narrow_kf(monkeypatch)
+    with pytest.raises(ConfigError, match=r"KF_k.*narrower"):
+        run(load_config(_config(tmp_path, budget={"generations": 2})), resume=True, out=open(os.devnull, "w"))
