@@ -67,16 +67,6 @@ def walk(request, nominal_walk, p01_walk):
     return {"nominal": nominal_walk, "p01": p01_walk}[request.param]
 
 
-_P01_STRAIGHT_KNEE = pytest.mark.xfail(strict=True, reason="known deviation: participant 1's walker keeps its "
-                                       "stance knee nearly straight (3 deg of flexion, KE clutch unloaded)")
-
-
-@pytest.fixture(params=["nominal", pytest.param("p01", marks=_P01_STRAIGHT_KNEE)])
-def walk_knee(request, nominal_walk, p01_walk):
-    """As ``walk``, with participant 1's known straight stance knee marked."""
-    return {"nominal": nominal_walk, "p01": p01_walk}[request.param]
-
-
 @pytest.mark.parametrize("leg", ["r", "l"])
 def test_each_state_machine_runs_its_fig2_cycle_once_per_stride(walk, leg):
     h = _steady(walk)
@@ -108,8 +98,8 @@ def test_soleus_force_peaks_in_late_stance_at_the_papers_magnitude(walk, leg):
 
 
 @pytest.mark.parametrize("leg", ["r", "l"])
-def test_knee_flexes_in_loading_response_and_loads_the_knee_extensor(walk_knee, leg):
-    kn = mechanisms.stance_knee(_steady(walk_knee), leg)
+def test_knee_flexes_in_loading_response_and_loads_the_knee_extensor(walk, leg):
+    kn = mechanisms.stance_knee(_steady(walk), leg)
     # Winter 1991: ~15 deg of flexion after heel strike, taken by the vasti (here the KE clutch)
     assert kn["flexion_deg"] >= 8.0 and kn["ke_force_peak_N"] >= 200.0, kn
     assert kn["min_stance_deg"] >= -3.0, kn  # no mid-stance hyperextension
@@ -134,8 +124,8 @@ def test_ankle_pushes_off(walk, leg):
     assert po["positive_work_J"] > 2.0, po
 
 
-@pytest.mark.parametrize("dt", [5e-4, 2.5e-4])
-def test_participant_1_walker_walks_20_s_in_the_band_at_both_steps(dt):
+@pytest.mark.parametrize("dt", [5e-4, 2.5e-4, 1e-4])
+def test_participant_1_walker_walks_20_s_in_the_band_at_three_steps(dt):
     res = simulate(_p01_params(), 20.0, SimConfig(dt=dt, substeps=round(5e-3 / dt)))
     assert res.status == "completed", f"{res.status} at {res.t_end:.2f} s: {res.cause}"
     assert BAND[0] <= _speed(res) <= BAND[1]
@@ -146,6 +136,6 @@ def test_shipped_walkers_score_near_zero_on_the_mechanism_penalty(walk):
     assert mechanisms.mechanism_penalty(walk, walk.t[len(walk.t) // 2]) <= 0.1
 
 
-def test_shipped_walkers_score_near_zero_on_the_shape_penalty_without_the_stride_term(walk_knee):
-    t_half = walk_knee.t[len(walk_knee.t) // 2]
-    assert mechanisms.shape_penalty(walk_knee, t_half, stride_s=None) <= 0.1
+def test_shipped_walkers_score_near_zero_on_the_shape_penalty_without_the_stride_term(walk):
+    t_half = walk.t[len(walk.t) // 2]
+    assert mechanisms.shape_penalty(walk, t_half, stride_s=None) <= 0.1
