@@ -28,14 +28,16 @@ def test_verdict_tells_binding_flat_and_interior_apart() -> None:
     assert verdict(1.0, [0.9, 1.2], tol=0.02) == "interior"
 
 
-def test_cli_reports_each_bound_parameter_of_a_set(tmp_path: Path) -> None:
-    values = dict(TUNED)
-    values["KF_k"] = 0.0  # clipped to its lower bound by to_unit: u = 0
-    src = tmp_path / "set.json"
+def _run(tmp_path: Path, values: dict, *options: str) -> dict:
+    """The table bound_check writes for ``values`` (0.3-s walks)."""
+    src, out = tmp_path / "set.json", tmp_path / "table.json"
     src.write_text(json.dumps(values))
-    out = tmp_path / "table.json"
-    assert main(["--values", str(src), "--duration", "0.3", "--out", str(out)]) == 0
-    table = json.loads(out.read_text())
+    assert main(["--values", str(src), "--duration", "0.3", *options, "--out", str(out)]) == 0
+    return json.loads(out.read_text())
+
+
+def test_cli_reports_each_bound_parameter_of_a_set(tmp_path: Path) -> None:
+    table = _run(tmp_path, {**TUNED, "KF_k": 0.0})  # KF_k clipped to its lower bound by to_unit: u = 0
     names = [r["name"] for r in table["rows"]]
     assert "KF_k" in names and "APF_F_thr" in names
     row = table["rows"][names.index("KF_k")]
@@ -44,12 +46,7 @@ def test_cli_reports_each_bound_parameter_of_a_set(tmp_path: Path) -> None:
 
 
 def test_cli_probes_named_parameters_on_both_sides(tmp_path: Path) -> None:
-    src = tmp_path / "set.json"
-    src.write_text(json.dumps(TUNED))
-    out = tmp_path / "table.json"
-    assert main(["--values", str(src), "--duration", "0.3", "--names", "hat_Kp", "--steps", "0.01",
-                 "--out", str(out)]) == 0
-    rows = json.loads(out.read_text())["rows"]
+    rows = _run(tmp_path, TUNED, "--names", "hat_Kp", "--steps", "0.01")["rows"]
     assert [(r["name"], r["direction"]) for r in rows] == [("hat_Kp", "up"), ("hat_Kp", "down")]
     assert rows[0]["values"][0] > TUNED["hat_Kp"] > rows[1]["values"][0]
     assert all(r["verdict"] in ("rises", "flat", "falls") for r in rows)
@@ -64,11 +61,6 @@ def test_cli_names_the_missing_parameters(tmp_path: Path, capsys) -> None:
 
 
 def test_cli_counts_falls_of_random_perturbations(tmp_path: Path) -> None:
-    src = tmp_path / "set.json"
-    src.write_text(json.dumps(TUNED))
-    out = tmp_path / "table.json"
-    assert main(["--values", str(src), "--duration", "0.3", "--random", "3", "--sigma", "0.01",
-                 "--out", str(out)]) == 0
-    rnd = json.loads(out.read_text())["random"]
+    rnd = _run(tmp_path, TUNED, "--random", "3", "--sigma", "0.01")["random"]
     assert rnd["n"] == 3 and len(rnd["costs"]) == 3 and 0 <= rnd["fell"] <= 3
     assert rnd["fell"] == sum(c >= 3.0 for c in rnd["costs"])
