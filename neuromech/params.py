@@ -104,7 +104,9 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        _GH + "; lower bound STIM_MIN: the muscle model floors stimulation and activation there"),
     # --- clutch springs (isometric muscle + linear tendon) ---------------------------
     _k("AD_k", _est_k("AD"), "ankle dorsiflexor (tibialis anterior) tendon stiffness", _EST),
-    _k("AKP_k", _est_k("AKP"), "ankle-knee posterior (gastrocnemius) tendon stiffness", _EST + _WIDENED12, 0.01),
+    _k("AKP_k", _est_k("AKP"), "ankle-knee posterior (gastrocnemius) tendon stiffness",
+       _EST + "; lower bound 0.001x (0.1x and then 0.01x were nearly reached by the walk search, runs s12 and "
+       "s16, expanded by " + _EH + ")", 0.001),
     _k("KE_k", _est_k("KE"), "knee extensor (vasti) tendon stiffness", _EST),
     _k("KF_k", _est_k("KF"), "knee flexor (biceps femoris short head) tendon stiffness",
        _EST + "; lower bound 0.001x (0.1x and then 0.01x were reached by the walk search, runs s7 and s12, "
@@ -160,7 +162,9 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        "constant stimulation, which prestim is)", True),
     _p("APF_l_thr", "l_opt", "APF length threshold", 1.0, 0.0, 2.0, "assumed; " + _EH, True),
     # --- control: hip, stance (HAT balance) -------------------------------------------------
-    _p("hat_Kp", "1/rad", "stance HAT pitch P gain (stimulation per rad)", 1.91, 0.0, 5.0, _GH + " k_p; " + _EH, True),
+    _p("hat_Kp", "1/rad", "stance HAT pitch P gain (stimulation per rad)", 1.91, 0.0, 10.0,
+       _GH + " k_p; " + _EH + "; upper bound 10 (the paper's 5 was reached by the walk search, run s16, "
+       "expanded by its rule)", True),
     _p("hat_Kd", "s/rad", "stance HAT pitch D gain", 0.2, 0.0, 5.0, _GH + " k_d; " + _EH, True),
     _p("hat_ref", "rad", "HAT pitch reference (forward lean +)", 0.105, -0.1, 0.4,
        _GH + " theta_ref; bounds: 6 deg back to 23 deg forward lean covers human walking trunk pitch", True),
