@@ -249,6 +249,9 @@ def main(argv: list[str] | None = None) -> int:
     ckpt = out / "checkpoint.pkl"
     if args.resume and ckpt.exists():
         es, best, *bounds = pickle.loads(ckpt.read_bytes())
+        if not bounds:
+            print(f"{ap.prog}: warning: {ckpt} records no bounds (written before they were recorded): if "
+                  "they changed since this search started, its CMA state is read on the new ones", file=sys.stderr)
         changed = changed_bounds(*bounds) if bounds else None
         if changed:  # the CMA state is in unit coordinates of the bounds it was started with
             print(f"{ap.prog}: error: {ckpt}: the bounds of {', '.join(changed)} changed since this search "
