@@ -46,7 +46,7 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from optim.backends import Backend, make_backend
 from optim.config import ConfigError, RunConfig, load_config
-from optim.problem import ProblemSpec, WalkingProblem, read_param_file
+from optim.problem import ProblemSpec, Scaling, WalkingProblem, read_param_file
 from optim.store import Store, x_hash
 
 
@@ -185,7 +185,7 @@ def run(cfg: RunConfig, resume: bool = False, out=None, command: str | None = No
             _, algorithm, state = ck
             algorithm.problem.spec = spec  # identical (checked), but re-bound to this process
             problem = algorithm.problem
-            widened = _adopt_widened_bounds(problem, WalkingProblem(spec))
+            widened = _adopt_widened_bounds(problem)
             if widened:
                 store.set(f"bounds_widened_{session}", {"generation": state["generation"], "bounds": widened})
                 print(f"resume: bounds widened since generation {state['generation']} "
@@ -215,14 +215,14 @@ def run(cfg: RunConfig, resume: bool = False, out=None, command: str | None = No
         store.close()
 
 
-def _adopt_widened_bounds(problem: WalkingProblem, fresh: WalkingProblem) -> dict[str, list[float]]:
+def _adopt_widened_bounds(problem: WalkingProblem) -> dict[str, list[float]]:
     """A resumed run's problem keeps the bounds it was pickled with.  Where the code's bounds
     (``neuromech/params.py``) were widened since, by the paper's rule (Section II-E: a bound the
     optimisation reached is expanded and the optimisation rerun), adopt them: the design
     variables are the parameters themselves (or their log10), so the population keeps its
     meaning.  Returns ``{name: [old lower, old upper, new lower, new upper]}`` of the widened
     ones; a narrowed bound raises ConfigError naming it (its population could lie outside)."""
-    old, new = problem.scaling, fresh.scaling
+    old, new = problem.scaling, Scaling()
     changed = {n: [float(a), float(b), float(c), float(d)]
                for n, a, b, c, d in zip(new.names, old.lower, old.upper, new.lower, new.upper) if (a, b) != (c, d)}
     narrowed = sorted(n for n, (a, b, c, d) in changed.items() if c > a or d < b)
@@ -230,7 +230,7 @@ def _adopt_widened_bounds(problem: WalkingProblem, fresh: WalkingProblem) -> dic
         raise ConfigError(f"--resume: the bounds of {narrowed} are narrower than when the run started; a "
                           "resumed run may only widen them (start a new run for narrower bounds)")
     if changed:
-        problem.scaling, problem.xl, problem.xu = new, fresh.xl, fresh.xu
+        problem.scaling, problem.xl, problem.xu = new, new.xl, new.xu
     return changed
 
 

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from neuromech.params import OPTIMISED
-from studies.walk_search import add_cost_arguments, cost_settings, evaluate, from_unit, perturbations, run_one, to_unit
+from studies.walk_search import add_cost_arguments, cost_settings, evaluate, from_unit, perturbed_runs, to_unit
 
 __all__ = ["near_bounds", "side", "verdict", "main"]
 
@@ -51,21 +51,18 @@ def near_bounds(u: np.ndarray, near: float) -> list[tuple[int, int]]:
             if ui <= near or ui >= 1.0 - near]
 
 
-def verdict(base: float, inward: list[float], tol: float) -> str:
-    """``binds``, ``flat`` or ``interior`` (module docstring) from the cost at the set and at the
-    inward steps."""
-    d = np.asarray(inward, float) - base
-    if np.all(np.abs(d) <= tol):
-        return "flat"
-    return "interior" if np.min(d) < -tol else "binds"
-
-
 def side(base: float, costs: list[float], tol: float) -> str:
     """``rises``, ``flat`` or ``falls``: the cost along one direction from the set."""
     d = np.asarray(costs, float) - base
     if np.min(d) < -tol:
         return "falls"
     return "flat" if np.all(np.abs(d) <= tol) else "rises"
+
+
+def verdict(base: float, inward: list[float], tol: float) -> str:
+    """``binds``, ``flat`` or ``interior`` (module docstring): :func:`side` along the inward
+    steps from a bound."""
+    return {"rises": "binds", "flat": "flat", "falls": "interior"}[side(base, inward, tol)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,8 +125,7 @@ def main(argv: list[str] | None = None) -> int:
               flush=True)
     table = {"base_cost": base, "rows": rows}
     if args.random > 0:
-        costs = [run_one(dict(zip(OPTIMISED, from_unit(up))), args.body, args.duration, speed=speeds[0])["cost"]
-                 for up in perturbations(u0, args.sigma, args.random)]
+        costs = [r["cost"] for r in perturbed_runs(u0, args.body, args.duration, speeds[0], args.sigma, args.random)]
         fell = sum(c >= 3.0 for c in costs)
         table["random"] = {"sigma": args.sigma, "n": args.random, "fell": fell, "costs": costs}
         print(f"random perturbations, SD {args.sigma:g}: {fell} of {args.random} fell; "

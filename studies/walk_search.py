@@ -155,6 +155,12 @@ def perturbations(u: np.ndarray, sigma: float, n: int) -> np.ndarray:
     return np.clip(u + sigma * rng.standard_normal((n, len(u))), 0.0, 1.0)
 
 
+def perturbed_runs(u: np.ndarray, body: str, duration: float, speed: float, sigma: float, n: int) -> list[dict]:
+    """:func:`run_one` (default step) of each of the ``n`` :func:`perturbations` of ``u``."""
+    return [run_one(dict(zip(OPTIMISED, from_unit(up))), body, duration, speed=speed)
+            for up in perturbations(u, sigma, n)]
+
+
 def evaluate(args) -> tuple[float, list]:
     """Cost of the unit coordinates ``u``: the worst of its runs (module docstring), plus, with
     ``perturb = (sigma, n, weight)``, ``weight`` times the mean excess cost of ``n`` runs of
@@ -176,13 +182,11 @@ def evaluate(args) -> tuple[float, list]:
     cost = max(r["cost"] for r in runs)
     if perturb and perturb[1] > 0 and cost < 3.0:
         sigma, n, weight = perturb
-        excess = []
-        for up in perturbations(u, sigma, int(n)):
-            r = run_one(dict(zip(OPTIMISED, from_unit(up))), bodies[0], duration, speed=speeds[0])
+        pruns = perturbed_runs(u, bodies[0], duration, speeds[0], sigma, int(n))
+        for r in pruns:
             r["perturbed"] = True
-            runs.append(r)
-            excess.append(max(r["cost"] - cost, 0.0))
-        cost += weight * float(np.mean(excess))
+        runs += pruns
+        cost += weight * float(np.mean([max(r["cost"] - cost, 0.0) for r in pruns]))
     return cost, runs
 
 
