@@ -39,6 +39,14 @@ def clutch_force(mode, lock, length, k, f_max=ca.inf):
     return ca.if_else(mode > 0.5, ca.fmin(f_max, k * ca.fmax(0.0, length - lock)), 0.0)
 
 
+def fibre_velocity(mode, lock, length, rate, k, f_max):
+    """Velocity (m/s, + lengthening) of the clutch unit's fibre: 0 while the isometric source
+    holds; ``rate`` (the unit's lengthening rate, m/s) while the spring is at the ``f_max`` cap and
+    the unit lengthens, i.e. the fibre yields and does the negative work ``-f_max rate``."""
+    capped = ca.logic_and(mode > 0.5, k * (length - lock) >= f_max)
+    return ca.if_else(ca.logic_and(capped, rate > 0.0), rate, 0.0)
+
+
 def clutch_update(mode, lock, length, engage, state_active, k=None, f_max=None):
     """Mode and lock for the next step.
 

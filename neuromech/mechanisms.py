@@ -220,3 +220,56 @@ def shape_penalty(res: SimResult, t_from: float, stride_s: tuple[float, float] |
     except Exception:
         return 2.0
     return float(np.mean(pen))
+
+
+#: issue 15's targets for a human-like walker: (measure, bound, kind, scale); the penalty of a
+#: measure is its distance beyond the bound divided by the scale
+HUMAN_TARGETS = (
+    ("cot", 0.30, "max", 0.30),                      # net COT (Krishnaswamy, J/(N m)); human 0.22 +- 0.02
+    ("peak_grf_bw", 1.5, "max", 1.5),                # median peak vertical GRF per stride (BW); human 1.1-1.3
+    ("pitch_abs_deg", 6.0, "max", 6.0),              # |mean trunk pitch| (deg); human a few degrees
+    ("hip_mean_abs_diff_deg", 5.0, "max", 5.0),      # |mean hip angle - Winter's| (deg)
+    ("ankle_work_pos_J_per_kg", 0.35, "min", 0.35),  # positive ankle work per stride (J/kg); human 0.4-0.55
+    ("hip_work_pos_J_per_kg", 0.25, "max", 0.25),    # positive hip work per stride (J/kg); human 0.1-0.2
+    ("hip_minus_ankle_work_J_per_kg", 0.0, "max", 0.35),  # the ankle, not the hip, propels
+)
+
+
+def human_measures_of(res: SimResult, t_from: float) -> dict[str, float]:
+    """The measures of :data:`HUMAN_TARGETS` over the right leg's strides after ``t_from``
+    (:func:`neuromech.metrics.human_measures`, the COT from the per-step Krishnaswamy
+    accumulators); raises ValueError when there are fewer than two strides."""
+    from neuromech import metrics
+
+    h = after(res, t_from)
+    strides = heel_strikes(h, "r")
+    if len(strides) < 3:
+        raise ValueError(f"{len(strides)} right heel strikes after {t_from} s, at least 3 needed")
+    st = h.t[strides]
+    m = metrics.human_measures(h, st)
+    i0, i1 = (int(np.searchsorted(h.t, s)) for s in (st[0], st[-1]))
+    return {"cot": metrics.cost_of_transport(h, "krishnaswamy2011", i0, i1),
+            "peak_grf_bw": m["peak_grf_bw"] if m["peak_grf_bw"] is not None else 10.0,
+            "pitch_abs_deg": abs(m["pitch_mean_deg"]),
+            "hip_mean_abs_diff_deg": abs(m["hip_mean_minus_winter_deg"]),
+            "ankle_work_pos_J_per_kg": m["ankle_work_pos_J_per_kg"],
+            "hip_work_pos_J_per_kg": m["hip_work_pos_J_per_kg"],
+            "hip_minus_ankle_work_J_per_kg": m["hip_work_pos_J_per_kg"] - m["ankle_work_pos_J_per_kg"]}
+
+
+def human_penalty(res: SimResult, t_from: float) -> float:
+    """0 when the walk meets every target of :data:`HUMAN_TARGETS` (after ``t_from``), else the
+    sum of the normalised distances beyond them, each capped at 3; 10 where it cannot be
+    measured."""
+    try:
+        m = human_measures_of(res, t_from)
+    except Exception:
+        return 10.0
+    pen = 0.0
+    for name, bound, kind, scale in HUMAN_TARGETS:
+        v = m[name]
+        if not np.isfinite(v):
+            return 10.0
+        excess = v - bound if kind == "max" else bound - v
+        pen += min(3.0, max(0.0, excess) / scale)
+    return float(pen)

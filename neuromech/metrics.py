@@ -33,7 +33,8 @@ if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
 __all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_COT_DISTANCE", "MIN_SWING", "analysed_strides", "body_mass",
-           "body_weight", "correlations", "cost_of_transport", "energetics", "gait_events", "json_ready",
+           "body_weight", "correlations", "cost_of_transport", "energetics", "energy_balance", "gait_events",
+           "HUMAN_MEASURES", "human_measures", "json_ready",
            "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers", "valid_part"]
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
@@ -162,7 +163,7 @@ def summarize(res: SimResult) -> dict:
                  stride_time_s=None, stride_length_m=None, strides_analysed=0,
                  cot_J_per_N_m=dict.fromkeys(MET_MODELS),
                  cot_note="net muscle metabolic energy (no basal rate) / (body weight x distance)",
-                 R=None, energetics=None)
+                 R=None, energetics=None, human=None, energy_balance=None)
     out.update(empty)
     if res.status == Status.INFEASIBLE_START:
         undefined["run"] = "infeasible start: nothing was simulated"
@@ -199,8 +200,11 @@ def summarize(res: SimResult) -> dict:
     if len(strides) >= 2:
         out["R"] = section("R", lambda: correlations(v, strides))
         out["energetics"] = section("energetics", lambda: energetics(v, strides))
+        out["human"] = section("human", lambda: human_measures(v, strides))
+        out["energy_balance"] = section("energy_balance", lambda: energy_balance(v, strides))
     else:
         undefined["R"] = undefined["energetics"] = f"{len(strides)} right heel strikes analysed, at least 2 needed"
+        undefined["human"] = undefined["energy_balance"] = undefined["R"]
     out["undefined"] = undefined
     return json_ready(out)
 
@@ -222,9 +226,20 @@ def json_ready(o):
     return o
 
 
+def _next(a: np.ndarray) -> np.ndarray:
+    """The next sample's value (the last sample repeated)."""
+    return np.append(a[1:], a[-1:]) if len(a) else a
+
+
 def unit_powers(res: SimResult) -> tuple[dict, dict, dict]:
     """CE power of each Hill muscle, power delivered by each elastic element, and the power
-    each biarticular unit delivers at its proximal joint (W, recorded samples)."""
+    each biarticular unit delivers at its proximal joint (W, recorded samples).
+
+    As the compiled step (:func:`neuromech.walker.mechanical_powers`): a Hill unit's fibre and
+    tendon powers use the mean of its force at this sample and the next, its tendon's rate the
+    unit's rate at the next sample's joint velocities (the step moves the joints with those); a
+    clutch fibre lengthens with its unit while its force is at ``f_max``.  Exactly the step's
+    powers for a record of every step."""
     from neuromech import mtu
     from neuromech.walker import LEGS
 
@@ -232,15 +247,18 @@ def unit_powers(res: SimResult) -> tuple[dict, dict, dict]:
     fibre, elastic, proximal = {}, {}, {}
     for leg in LEGS:
         rates = [res.x(f"{j}_{leg}_d") for j in ("hip", "knee", "ankle")]
+        rates1 = [_next(r) for r in rates]
         for u in mtu.UNITS:
             f = res.y(f"force_{u.name}_{leg}")
             v_mtu = mtu.length_rate(u, rates, P)
             if u.kind == "hill":
                 v_ce = res.y(f"vce_{u.name}_{leg}")
-                fibre[f"{u.name}_{leg}"] = -f * v_ce
-                elastic[f"{u.name}_{leg}"] = -f * (v_mtu - v_ce)
+                f_mean = 0.5 * (f + _next(f))
+                fibre[f"{u.name}_{leg}"] = -f_mean * v_ce
+                elastic[f"{u.name}_{leg}"] = -f_mean * (mtu.length_rate(u, rates1, P) - v_ce)
             else:
-                elastic[f"{u.name}_{leg}"] = -f * v_mtu
+                yielding = (f >= P[f"{u.name}_f_max"] * (1 - 1e-12)) & (v_mtu > 0)
+                elastic[f"{u.name}_{leg}"] = -f * np.where(yielding, 0.0, v_mtu)
             if len(u.spans) == 2 and leg == "r":
                 joint = min((j for j, _ in u.spans), key=mtu.JOINT_INDEX.get)  # the proximal joint
                 tau = mtu.joint_torques(u, f, P)[mtu.JOINT_INDEX[joint]]
@@ -297,6 +315,77 @@ def energetics(res: SimResult, strides: np.ndarray) -> dict:
             "recovery_percent": measures.percent_recovery(ep, ek),
             "recovery_with_elastic_percent": measures.percent_recovery(ep, ek, eel),
             "apf_feedback_contributions": fb}
+
+
+def energy_balance(res: SimResult, strides: np.ndarray) -> dict:
+    """The body's energy budget over the analysed strides (J per stride, and the residual).
+
+    Sources and sinks, each integrated every step in the compiled model with the forces the step
+    applies: fibre work of the Hill muscles (at their actual velocities) and of yielding clutch
+    fibres, the swing ankle PD, the soft joint limits and the ground contact
+    (:data:`neuromech.walker.OTHER_WORKS`).  Stores: the body's kinetic and potential energy and
+    the elastic energy of tendons, clutch springs and the hip ligament.  Over a whole run the
+    sources equal the change of the stores; ``residual_J`` is what they do not account for (the
+    first-order integrator's error, see the README), ``residual_fraction`` it divided by the gross
+    flow (the sum of the absolute works)."""
+    from neuromech.walker import OTHER_WORKS
+
+    i0, i1 = (int(np.searchsorted(res.t, s)) for s in (strides[0], strides[-1]))
+    n = len(strides) - 1
+
+    def acc(prefix):
+        cols = [k for k, name in enumerate(res.x_names) if name.startswith(prefix)]
+        return float(np.sum(res.X[i1, cols] - res.X[i0, cols])) / n
+
+    works = {"fibre_pos": acc("W_ce_pos_"), "fibre_neg": acc("W_ce_neg_"), "clutch_fibre": acc("W_clutch_fibre_")}
+    works.update({k: acc(f"W_{k}") for k in OTHER_WORKS})
+    store = res.y("E_kinetic") + res.y("E_potential") + res.y("E_elastic")
+    d_store = float(store[i1] - store[i0]) / n
+    residual = sum(works.values()) - d_store
+    gross = sum(abs(v) for v in works.values())
+    return {"works_J_per_stride": works, "stored_change_J_per_stride": d_store, "residual_J_per_stride": residual,
+            "residual_fraction": residual / gross if gross > 0 else None,
+            "fibre_net_J_per_stride": works["fibre_pos"] + works["fibre_neg"] + works["clutch_fibre"]}
+
+
+#: human references of :func:`human_measures` (level walking at ~1.25-1.3 m/s), with sources
+HUMAN_MEASURES = {
+    "net_cot": (0.22, "net metabolic COT 0.22 +- 0.02 J/(N m) (issue 15's human figure; Herr & Grabowski 2012 "
+                      "report ~0.2-0.23 for non-amputees at 1.25 m/s [M])"),
+    "peak_grf_bw": (1.2, "vertical GRF peaks ~1.1-1.3 body weights (Winter 1991)"),
+    "ankle_work_pos_J_per_kg": (0.45, "positive ankle work ~0.4-0.55 J/kg per stride (issue 15; Winter 1991)"),
+    "hip_work_pos_J_per_kg": (0.15, "positive hip work ~0.1-0.2 J/kg per stride (issue 15; Winter 1991)"),
+}
+
+
+def human_measures(res: SimResult, strides: np.ndarray) -> dict:
+    """What decides whether the walker spends energy, propels itself and loads the ground like a
+    person, over the analysed strides of the right leg: the median of each stride's peak vertical
+    GRF (every step's peak, not only the recorded samples', body weights), the mean trunk pitch
+    (deg, forward +), the mean hip angle and its difference from Winter's mean (deg), and the
+    positive and negative joint work per stride of each joint (J/kg, from the per-step
+    accumulators)."""
+    weight, mass = body_weight(res.p), body_mass(res.p)
+    i0, i1 = (int(np.searchsorted(res.t, s)) for s in (strides[0], strides[-1]))
+    n = len(strides) - 1
+    peaks = []
+    for a, b in zip(strides[:-1], strides[1:]):
+        # the running peak of the stride starting at a, read in its late swing (before b's reset)
+        k = int(np.searchsorted(res.t, b - 0.05)) - 1
+        if res.t[k] > a:
+            peaks.append(float(res.x("grf_peak_y_r")[k]) / weight)
+    sel = slice(i0, i1 + 1)
+    hip_mean = float(np.degrees(gait.cycle_mean_sd(res.t, res.x("hip_r"), strides).mean.mean()))
+    winter = load_reference("winter1991")
+    out = {"peak_grf_bw": float(np.median(peaks)) if peaks else None,
+           "pitch_mean_deg": float(np.degrees(np.mean(res.x("pitch")[sel]))),
+           "hip_mean_deg": hip_mean,
+           "hip_mean_minus_winter_deg": hip_mean - float(np.mean(winter.model_mean("hip_flexion_deg")))}
+    for j in ("hip", "knee", "ankle"):
+        for sign in ("pos", "neg"):
+            w = res.x(f"W_joint_{sign}_{j}_r")
+            out[f"{j}_work_{sign}_J_per_kg"] = float(w[i1] - w[i0]) / n / mass
+    return out
 
 
 def correlations(res: SimResult, strides: np.ndarray) -> dict[str, float]:

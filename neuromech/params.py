@@ -168,7 +168,13 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("hat_Kd", "s/rad", "stance HAT pitch D gain", 0.2, 0.0, 5.0, _GH + " k_d; " + _EH, True),
     _p("hat_ref", "rad", "HAT pitch reference (forward lean +)", 0.105, -0.1, 0.4,
        _GH + " theta_ref; bounds: 6 deg back to 23 deg forward lean covers human walking trunk pitch", True),
-    _p("hip_S0", "-", "hip muscle base stimulation", 0.05, 0.0, 0.5, _GH + " S0"),
+    _p("hip_S0", "-", "hip muscle base stimulation in stance", 0.05, 0.0, 0.5, _GH + " S0 (stance hip PD)"),
+    _p("hip_S0_swing", "-", "hip muscle base stimulation in swing", 0.05, STIM_MIN, 0.5,
+       "G&H's swing hip laws use S0 = 0.01 (paper-numbers.md §2.8); nominal 0.05 (= hip_S0) keeps the walkers "
+       "found before issue 15, which used the stance base in swing too"),
+    _p("swing_lean_k", "1/rad", "lean term on the swing hip flexor: + k (pitch - hat_ref)", 0.0, -5.0, 5.0,
+       "G&H k_lean = 1.15 rad^-1 (paper-numbers.md §2.8, '2 %/deg'); nominal 0 (off) keeps the walkers found "
+       "before issue 15; bounds ours"),
     # --- control: hip, swing (thigh PD, two references switched at max knee extension) -----
     _p("thigh_Kp", "1/rad", "swing thigh angle P gain", 2.0, 0.0, 5.0, "assumed; " + _EH, True),
     _p("thigh_Kd", "s/rad", "swing thigh angle D gain", 0.3, 0.0, 5.0, "assumed; " + _EH, True),

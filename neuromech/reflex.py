@@ -42,10 +42,13 @@ def hat_balance(pitch_d, pitch_rate_d, P, load=1.0):
     return P["hip_S0"] + ca.fmax(0.0, u), P["hip_S0"] + ca.fmax(0.0, -u)
 
 
-def thigh_swing(thigh_d, thigh_rate_d, ref, P):
-    """Swing PD on the thigh's absolute angle (forward +) towards ``ref``: (S_HE, S_HF)."""
+def thigh_swing(thigh_d, thigh_rate_d, ref, P, pitch_d=None):
+    """Swing PD on the thigh's absolute angle (forward +) towards ``ref``: (S_HE, S_HF), on the
+    swing base stimulation ``hip_S0_swing``.  With ``pitch_d`` (delayed HAT pitch, rad) the hip
+    flexor also gets Geyer & Herr's lean term ``swing_lean_k (pitch_d - hat_ref)``."""
     u = P["thigh_Kp"] * (ref - thigh_d) - P["thigh_Kd"] * thigh_rate_d
-    return P["hip_S0"] + ca.fmax(0.0, -u), P["hip_S0"] + ca.fmax(0.0, u)
+    lean = 0.0 if pitch_d is None else P["swing_lean_k"] * (pitch_d - P["hat_ref"])
+    return P["hip_S0_swing"] + ca.fmax(0.0, -u), P["hip_S0_swing"] + ca.fmax(0.0, u) + lean
 
 
 def ankle_swing_torque(angle, rate, P):

@@ -58,6 +58,9 @@ POINTS = ("heel", "ball")
 #: ``contact_points`` and ``fext`` vectors (its y follows; :data:`eom.derive.CONTACT_FORCES`)
 POINT_INDEX = {f"{pt}_{leg}": CONTACT_FORCES.index(f"{pt}_{leg}_x") for leg in LEGS for pt in POINTS}
 N_HILL, N_CLUTCH = len(mtu.HILL), len(mtu.CLUTCH)
+#: the non-muscle sources and sinks of mechanical energy, in the order of the ``W_other`` block
+#: of the state (:func:`other_powers`)
+OTHER_WORKS = ("ankle_pd", "joint_limits", "contact")
 
 
 @dataclass(frozen=True)
@@ -113,6 +116,7 @@ def state_layout(cfg: SimConfig) -> Layout:
                                                        f"knee_swing_flexed_{leg}", f"knee_state_time_{leg}"])
         L.add(f"loaded_{leg}", 3, ["-", "s", "s"], [f"foot_loaded_{leg}", f"foot_unloaded_time_{leg}",
                                                     f"foot_phase_time_{leg}"])
+        L.add(f"grf_peak_{leg}", 1, "N", [f"grf_peak_y_{leg}"])
         for sig, unit in (("apf_F", "N"), ("apf_v", "m/s"), ("apf_l", "m")):
             L.add(f"buf_{sig}_{leg}", cfg.n_ankle, unit)
         L.add(f"buf_thigh_{leg}", cfg.n_hip, "rad")
@@ -125,6 +129,9 @@ def state_layout(cfg: SimConfig) -> Layout:
     hill = [f"{u.name}_{leg}" for leg in LEGS for u in mtu.HILL]
     L.add("W_ce_pos", len(hill), "J", [f"W_ce_pos_{n}" for n in hill])
     L.add("W_ce_neg", len(hill), "J", [f"W_ce_neg_{n}" for n in hill])
+    clutches = [f"{u.name}_{leg}" for leg in LEGS for u in mtu.CLUTCH]
+    L.add("W_clutch_fibre", len(clutches), "J", [f"W_clutch_fibre_{n}" for n in clutches])
+    L.add("W_other", len(OTHER_WORKS), "J", [f"W_{n}" for n in OTHER_WORKS])
     springs = [f"{n}_{leg}" for leg in LEGS for n in (*mtu.UNIT_NAMES, "LIG")]
     L.add("W_el_pos", len(springs), "J", [f"W_el_pos_{n}" for n in springs])
     joints = [f"{j}_{leg}" for leg in LEGS for j in ("hip", "knee", "ankle")]
@@ -194,7 +201,14 @@ def contact_damping(points: dict[str, ContactPoint], jac, dt: float):
 
 
 class HillUnit(NamedTuple):
-    """A Hill-type muscle-tendon unit at step n (lengths m, velocities m/s, force N)."""
+    """A Hill-type muscle-tendon unit at step n (lengths m, velocities m/s, < 0 shortening,
+    force N).
+
+    Two fibre velocities: ``v_ce`` is the force-velocity rule's velocity at step n (the soleus
+    reflex's velocity signal); ``v_fibre = (lce_next - lce) / dt`` is what the fibre actually
+    does in the step under the linearly implicit fibre-length step (at low activation it is up
+    to ~3x smaller).  Every work and metabolic measure uses ``v_fibre``, so the fibre work is
+    exactly ``F dl_ce`` and closes the energy balance (:func:`next_state`)."""
 
     params: muscle.HillParams
     l_mtu: ca.SX
@@ -203,27 +217,36 @@ class HillUnit(NamedTuple):
     act: ca.SX
     v_ce: ca.SX
     force: ca.SX
+    lce_next: ca.SX
+    v_fibre: ca.SX
 
 
-def hill_unit(u: mtu.Unit, lce, act, ang, rate, P) -> HillUnit:
+def hill_unit(u: mtu.Unit, lce, act, ang, rate, dt: float, P) -> HillUnit:
     hp = hill_params(u.name, P)
     l_mtu = mtu.hill_mtu_length(u, ang, P)
     v_ce, f_se = muscle.fibre_velocity(lce, act, l_mtu, hp)
-    return HillUnit(hp, l_mtu, mtu.length_rate(u, rate, P), lce, act, v_ce, f_se)
+    lce1 = muscle.fibre_length_step(lce, act, l_mtu, dt, hp)
+    return HillUnit(hp, l_mtu, mtu.length_rate(u, rate, P), lce, act, v_ce, f_se, lce1, (lce1 - lce) / dt)
 
 
 class ClutchUnit(NamedTuple):
-    """A clutch-spring unit at step n: tendon force (N), unit length change (m) and its rate (m/s)."""
+    """A clutch-spring unit at step n: tendon force (N), unit length change (m) and its rate
+    (m/s), and its fibre velocity (m/s, + lengthening): 0 while the clutch holds, the unit's
+    lengthening rate while its force is at the ``f_max`` cap (the fibre yields, a slipping
+    clutch, :func:`neuromech.clutch.fibre_velocity`)."""
 
     force: ca.SX
     length: ca.SX
     rate: ca.SX
+    v_fibre: ca.SX
 
 
 def clutch_unit(u: mtu.Unit, mode, lock, ang, rate, P) -> ClutchUnit:
     length = mtu.length_change(u, ang, P)
-    f = clutch.clutch_force(mode, lock, length, P[f"{u.name}_k"], P[f"{u.name}_f_max"])
-    return ClutchUnit(f, length, mtu.length_rate(u, rate, P))
+    k, f_max = P[f"{u.name}_k"], P[f"{u.name}_f_max"]
+    f = clutch.clutch_force(mode, lock, length, k, f_max)
+    v = mtu.length_rate(u, rate, P)
+    return ClutchUnit(f, length, v, clutch.fibre_velocity(mode, lock, length, v, k, f_max))
 
 
 class JointLimit(NamedTuple):
@@ -296,7 +319,7 @@ def controls(leg: str, sm: Machines, apf: HillUnit, hip, hip_rate, pitch, pitch_
     ref = ca.if_else(fsm.in_state(sm.knee, fsm.Knee.EARLY_STANCE), P["thigh_ref1"] - P["thigh_retract"],
                      P["thigh_ref1"])
     he_sw, hf_sw = reflex.thigh_swing(delay.delayed(S[f"buf_thigh_{leg}"], thigh),
-                                      delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P)
+                                      delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P, pitch_d)
     stance = fsm.in_state(sm.hip, fsm.Hip.STANCE)
     s_he = reflex.clip_stim(ca.if_else(stance, he_st, he_sw), P)
     s_hf = reflex.clip_stim(ca.if_else(stance, hf_st, hf_sw), P)
@@ -337,6 +360,7 @@ class Leg(NamedTuple):
     tau: tuple                      #: joint torques (hip, knee, ankle), N m, + in the + angle direction
     controls: Controls
     events: FootEvents
+    ankle_pd: ca.SX                 #: swing ankle PD torque (N m, dorsiflexion +), 0 outside swing
 
 
 def leg_torques(hill: dict[str, HillUnit], clutches: dict[str, ClutchUnit], t_lig, limits: dict[str, JointLimit],
@@ -366,6 +390,7 @@ class Terms(NamedTuple):
     pitch_rate: ca.SX
     qdd: ca.SX
     pb: ca.SX        #: the body's parameters (the first N_BODY_PARAMS of p)
+    jac: ca.SX       #: d(contact point velocities)/d(qd), the body's contact_points order
 
 
 def terms(x, p, cfg: SimConfig) -> Terms:
@@ -382,7 +407,8 @@ def terms(x, p, cfg: SimConfig) -> Terms:
     # D = damping + dt x stiffness of the contact points and joint limits in generalized
     # coordinates, for the linearly implicit step: contact velocities are J qd, so a point
     # with damping c and stiffness k adds (c + dt k) J^T J
-    D = contact_damping(points, ca.jacobian(cvel, x)[:, L["qd"]], cfg.dt)
+    jac = ca.jacobian(cvel, x)[:, L["qd"]]
+    D = contact_damping(points, jac, cfg.dt)
     thr = P["load_thr_bw"] * weight
     pitch, pitch_rate = q[PITCH], qd[PITCH]
     pitch_d = delay.delayed(S["buf_pitch"], pitch)
@@ -392,7 +418,7 @@ def terms(x, p, cfg: SimConfig) -> Terms:
         ang, rate = q[LEG_Q[leg]], qd[LEG_Q[leg]]
         st = S[f"fsm_{leg}"]
         sm = Machines(*(st[i] for i in range(5)))
-        hill = {u.name: hill_unit(u, S[f"lce_{leg}"][k], S[f"act_{leg}"][k], ang, rate, P)
+        hill = {u.name: hill_unit(u, S[f"lce_{leg}"][k], S[f"act_{leg}"][k], ang, rate, cfg.dt, P)
                 for k, u in enumerate(mtu.HILL)}
         clutches = {u.name: clutch_unit(u, S[f"cmode_{leg}"][k], S[f"clock_{leg}"][k], ang, rate, P)
                     for k, u in enumerate(mtu.CLUTCH)}
@@ -407,7 +433,7 @@ def terms(x, p, cfg: SimConfig) -> Terms:
         ctl = controls(leg, sm, hill["APF"], ang[0], rate[0], pitch, pitch_rate, pitch_d, pitch_rate_d, leg_load,
                        S, P)
         legs[leg] = Leg(sm, hill, clutches, t_lig, limits, leg_torques(hill, clutches, t_lig, limits, t_pd, P), ctl,
-                        foot_events(heel, ball, S[f"loaded_{leg}"], thr, cfg.dt, P))
+                        foot_events(heel, ball, S[f"loaded_{leg}"], thr, cfg.dt, P), t_pd)
     tau = ca.vertcat(*[t for leg in LEGS for t in legs[leg].tau])
     fext = ca.vertcat(*[f for name in sorted(POINT_INDEX, key=POINT_INDEX.get)
                          for f in (points[name].fx, points[name].fy)])
@@ -415,7 +441,7 @@ def terms(x, p, cfg: SimConfig) -> Terms:
     # step of backward Euler for them (D holds c + dt k), so the stiff contact cannot
     # destabilise the fixed step
     M, F = body["mass_forcing"](q, qd, tau, fext, pb)
-    return Terms(cfg, S, P, points, legs, pitch, pitch_rate, spd_solve(M + cfg.dt * D, F), pb)
+    return Terms(cfg, S, P, points, legs, pitch, pitch_rate, spd_solve(M + cfg.dt * D, F), pb, jac)
 
 
 # --- power bookkeeping ------------------------------------------------------------------------
@@ -431,22 +457,24 @@ class UnitMetabolics(NamedTuple):
 
 
 def unit_metabolics(u: mtu.Unit, leg: Leg, P, models: tuple[str, ...] = ("kr", "um", "bh")) -> UnitMetabolics:
-    """Clutch units are isometric at l_opt with activation F/F_max."""
+    """Hill units at their fibres' actual velocity (``v_fibre``).  Clutch units at l_opt with
+    activation F/F_max, isometric while the clutch holds and lengthening at the unit's rate while
+    it yields at ``f_max`` (:func:`neuromech.clutch.fibre_velocity`)."""
     frac = metabolics.DEFAULT_SLOW_TWITCH_FRACTION[u.muscle]  # slow-twitch fibre fraction
     if u.kind == "hill":
         h = leg.hill[u.name]
         hp = h.params
         l_norm = h.lce / hp.l_opt
-        v_norm = h.v_ce / (hp.v_max * hp.l_opt)
+        v_norm = h.v_fibre / (hp.v_max * hp.l_opt)
         f_iso = muscle.force_length(l_norm, hp.w, hp.c)
         f_act = h.act * hp.f_max * f_iso * muscle.force_velocity(v_norm, hp.K, hp.N)
-        act, exc, v_ce, f_max, l_opt, v_max = (h.act, getattr(leg.controls.stim, u.name), h.v_ce, hp.f_max,
+        act, exc, v_ce, f_max, l_opt, v_max = (h.act, getattr(leg.controls.stim, u.name), h.v_fibre, hp.f_max,
                                                hp.l_opt, hp.v_max)
     else:
         f_max, l_opt, v_max = P[f"{u.name}_f_max"], P[f"{u.name}_l_opt"], P["clutch_v_max"]
         f_act = leg.clutch[u.name].force
         act = exc = f_act / f_max
-        l_norm, v_ce, f_iso = 1.0, 0.0, 1.0
+        l_norm, v_ce, f_iso = 1.0, leg.clutch[u.name].v_fibre, 1.0
     mass = metabolics.muscle_mass(f_max, l_opt)
     kr = metabolics.krishnaswamy_power(act, f_max, v_max * l_opt, v_ce) if "kr" in models else None
     um = (metabolics.umberger2003_power(exc, act, l_norm, v_ce / l_opt, f_act, f_iso, mass, 1.0 - frac, v_max,
@@ -468,33 +496,69 @@ def metabolic_powers(T: Terms, models: tuple[str, ...] = ("kr", "um", "bh")) -> 
 
 
 class MechanicalPowers(NamedTuple):
-    """CE power of each Hill muscle, elastic power of each spring (+ ligament), joint powers (W);
-    lists ordered as the accumulator blocks of the state."""
+    """CE power of each Hill muscle, fibre power of each clutch unit (<= 0: only a yielding
+    clutch does work), elastic power of each spring (+ ligament), joint powers (W); lists ordered
+    as the accumulator blocks of the state.  Fibre powers use the fibres' actual velocities
+    (``v_fibre``)."""
 
     ce: list
+    clutch_fibre: list
     el: list
     joint: list
 
 
-def mechanical_powers(T: Terms) -> MechanicalPowers:
-    ce, el, joint = [], [], []
-    qd = T.S["qd"]
+def mechanical_powers(T: Terms, q1) -> MechanicalPowers:
+    """Powers over the step to the positions ``q1``.  A Hill unit's fibre and tendon powers use
+    the mean of its force at the start and at the end of the step (the end from ``q1`` and
+    ``lce_next``) times their actual displacements, i.e. the work of a force that varies
+    linearly over the step: with the start force alone, a fibre that yields in one step under an
+    eccentric overload (``f_V > N``: it lengthens at ~``v_max``) was charged the whole step at
+    the high force, and the books did not close (issue 15)."""
+    ce, cf, el, joint = [], [], [], []
+    qd, dt = T.S["qd"], T.cfg.dt
     for leg in LEGS:
         lg = T.legs[leg]
         for u in mtu.HILL:
             h = lg.hill[u.name]
-            ce.append(-h.force * h.v_ce)           # + when the fibre shortens under load
-        for u in mtu.UNITS:
-            if u.kind == "hill":
-                h = lg.hill[u.name]
-                el.append(-h.force * (h.v_mtu - h.v_ce))  # + when the tendon recoils
-            else:
-                c = lg.clutch[u.name]
-                el.append(-c.force * c.rate)
+            l_mtu1 = mtu.hill_mtu_length(u, q1[LEG_Q[leg]], T.P)
+            f_mean = 0.5 * (h.force + muscle.tendon_force(l_mtu1 - h.lce_next, h.params.k_se, h.params.l_slack))
+            ce.append(-f_mean * h.v_fibre)           # + when the fibre shortens under load
+            el.append(-f_mean * ((l_mtu1 - h.l_mtu) / dt - h.v_fibre))  # + when the tendon recoils
+        for u in mtu.CLUTCH:
+            c = lg.clutch[u.name]
+            cf.append(-c.force * c.v_fibre)          # <= 0: the yielding fibre absorbs work
+        for u in mtu.CLUTCH:
+            c = lg.clutch[u.name]
+            el.append(-c.force * (c.rate - c.v_fibre))
         el.append(lg.ligament * qd[LEG_Q[leg]][0])   # + when the ligament returns energy
         for j in range(3):
             joint.append(lg.tau[j] * qd[LEG_Q[leg]][j])
-    return MechanicalPowers(ce, el, joint)
+    return MechanicalPowers(ce, cf, el, joint)
+
+
+def other_powers(T: Terms, qd1) -> list:
+    """Power (W) into the body of the swing ankle PD, the soft joint limits and the ground
+    contact over the step to ``qd1``, with the forces the linearly implicit step actually applies
+    (a stiffness k and damping c acting now add ``-(c + dt k) (J qd1 - J qd)``, see
+    :func:`terms`), each times the velocity ``qd1`` with which the step moves the body.  With the
+    muscles' fibre works they are the body's energy budget (``tests/test_energy_balance.py``)."""
+    dt, qd = T.cfg.dt, T.S["qd"]
+    dqd = qd1 - qd
+    pd, lim, con = 0.0, 0.0, 0.0
+    for leg in LEGS:
+        lg = T.legs[leg]
+        i_ankle = LEG_Q[leg].start + 2
+        pd = pd + lg.ankle_pd * qd1[i_ankle]
+        for j, name in enumerate(JOINTS):
+            qi = LEG_Q[leg].start + j
+            lm = lg.limits[name]
+            lim = lim + (lm.tau - (lm.c + dt * lm.k) * dqd[qi]) * qd1[qi]
+    for name, c in T.points.items():
+        i = POINT_INDEX[name]
+        for row, f, k, cc in ((i, c.fx, c.k_x, c.c_x), (i + 1, c.fy, c.k_y, c.c_y)):
+            v0, v1 = ca.mtimes(T.jac[row, :], dqd), ca.mtimes(T.jac[row, :], qd1)
+            con = con + (f - (cc + dt * k) * v0) * v1
+    return [pd, lim, con]
 
 
 # --- the step and the outputs ------------------------------------------------------------------
@@ -551,12 +615,16 @@ def next_state(T: Terms):
         sm1 = next_machines(lg.machines, ev, qd[ki], qd1[ki], q1[ki], dt, P)
         new[f"fsm_{leg}"] = ca.vertcat(*sm1)
         new[f"loaded_{leg}"] = ca.vertcat(ev.loaded_next, ev.unloaded_time_next, ev.phase_time_next)
+        # the foot's peak vertical force since its last heel strike, over every step (a record
+        # sample misses the spike of a heel strike between samples)
+        fy = T.points[f"heel_{leg}"].fy + T.points[f"ball_{leg}"].fy
+        new[f"grf_peak_{leg}"] = ca.if_else(ev.heel_strike, fy, ca.fmax(S[f"grf_peak_{leg}"], fy))
         new[f"cmode_{leg}"], new[f"clock_{leg}"] = next_clutches(lg.machines, sm1, S[f"cmode_{leg}"],
                                                                  S[f"clock_{leg}"], q1[LEG_Q[leg]], P)
         lce1, act1 = [], []
         for u in mtu.HILL:
             h = lg.hill[u.name]
-            lce1.append(muscle.fibre_length_step(h.lce, h.act, h.l_mtu, dt, h.params))
+            lce1.append(h.lce_next)
             act1.append(muscle.activation_step(h.act, getattr(lg.controls.stim, u.name), dt, P["tau_act"]))
         new[f"lce_{leg}"], new[f"act_{leg}"] = ca.vertcat(*lce1), ca.vertcat(*act1)
         new[f"anchor_{leg}"] = ca.vertcat(*(T.points[f"{pt}_{leg}"].anchor_next for pt in POINTS))
@@ -572,11 +640,13 @@ def next_state(T: Terms):
     # recorded outputs (their pow/exp terms would cost ~35 % of the step), integrated from
     # the recorded samples by the trapezoid rule (neuromech.metrics)
     kr = metabolic_powers(T, ("kr",)).kr
-    mech = mechanical_powers(T)
+    mech = mechanical_powers(T, q1)
     new["E_met_kr"] = S["E_met_kr"] + dt * ca.vertcat(*kr)
     ce, el, joint = ca.vertcat(*mech.ce), ca.vertcat(*mech.el), ca.vertcat(*mech.joint)
     new["W_ce_pos"] = S["W_ce_pos"] + dt * ca.fmax(ce, 0)
     new["W_ce_neg"] = S["W_ce_neg"] + dt * ca.fmin(ce, 0)
+    new["W_clutch_fibre"] = S["W_clutch_fibre"] + dt * ca.vertcat(*mech.clutch_fibre)
+    new["W_other"] = S["W_other"] + dt * ca.vertcat(*other_powers(T, qd1))
     new["W_el_pos"] = S["W_el_pos"] + dt * ca.fmax(el, 0)
     new["W_joint_pos"] = S["W_joint_pos"] + dt * ca.fmax(joint, 0)
     new["W_joint_neg"] = S["W_joint_neg"] + dt * ca.fmin(joint, 0)
@@ -601,7 +671,7 @@ def outputs(T: Terms):
         y.append(ca.vertcat(*[lg.hill[u.name].force if u.kind == "hill" else lg.clutch[u.name].force
                               for u in mtu.UNITS]))
         y.append(ca.vertcat(*[getattr(lg.controls.stim, u.name) for u in mtu.HILL]))
-        y.append(ca.vertcat(*[lg.hill[u.name].v_ce for u in mtu.HILL]))
+        y.append(ca.vertcat(*[lg.hill[u.name].v_fibre for u in mtu.HILL]))
         y.append(ca.vertcat(*[lg.hill[u.name].l_mtu for u in mtu.HILL]))
         y.append(ca.vertcat(*lg.controls.feedback))
         y.append(lg.ligament)

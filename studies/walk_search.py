@@ -49,6 +49,41 @@ LOG = np.array([s.lower > 0 and s.upper / s.lower >= 10 for s in SPECS])
 LO = np.array([s.lower for s in SPECS], float)
 HI = np.array([s.upper for s in SPECS], float)
 BAND = (1.2, 1.35)
+#: the searched parameters: the paper's 28, and those of ``--extra``
+NAMES = list(OPTIMISED)
+_SPACE_SET = False
+
+
+def set_space(extra: str) -> None:
+    """Add the parameters of ``extra`` (``NAME:LO:HI,...``: table parameters beyond the paper's 28,
+    in the bounds given, which must lie within the table's) to the searched ones; one of the 28
+    named there is searched in the (narrower) bounds given.  Each process
+    of a search calls it with the same ``extra`` (:func:`evaluate`)."""
+    global SPECS, LOG, LO, HI, NAMES, _SPACE_SET
+    if not extra or _SPACE_SET:
+        return
+    import dataclasses
+
+    table = {s.name: s for s in ALL_PARAMS}
+    add, specs = [], list(SPECS)
+    for item in extra.split(","):
+        name, lo, hi = item.split(":")
+        if name not in table:
+            raise ValueError(f"--extra: {name!r} is not a table parameter")
+        spec = table[name]
+        lo, hi = float(lo), float(hi)
+        if not (spec.lower <= lo < hi <= spec.upper):
+            raise ValueError(f"--extra: {name} bounds [{lo}, {hi}] not within the table's [{spec.lower}, {spec.upper}]")
+        if name in OPTIMISED:  # one of the paper's 28: searched in the narrower bounds given
+            specs[OPTIMISED.index(name)] = dataclasses.replace(spec, lower=lo, upper=hi)
+        else:
+            add.append(dataclasses.replace(spec, lower=lo, upper=hi))
+    SPECS = specs + add
+    _SPACE_SET = True
+    NAMES = NAMES + [s.name for s in add]
+    LOG = np.array([s.lower > 0 and s.upper / s.lower >= 10 for s in SPECS])
+    LO = np.array([s.lower for s in SPECS], float)
+    HI = np.array([s.upper for s in SPECS], float)
 
 
 def to_unit(values: np.ndarray) -> np.ndarray:
@@ -142,9 +177,11 @@ def run_one(values: dict, body: str, duration: float, dt: float = 5e-4, speed: f
     mech = M.mechanism_penalty(res, res.t[half])
     shape = M.shape_penalty(res, res.t[half], MECH_WEIGHT["stride"]) if MECH_WEIGHT["shape"] > 0 else 0.0
     w = MECH_WEIGHT
+    human = M.human_penalty(res, res.t[half]) if w.get("human", 0.0) > 0 else 0.0
     cost = min(2.9, 5.0 * band(v) + w["cot"] * min(cot, 10.0) + w["r"] * (1.0 - r_mean) + w["w"] * mech
-               + w["shape"] * shape)
-    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech, "shape": shape}
+               + w["shape"] * shape + w.get("human", 0.0) * human)
+    return {"cost": cost, "t": t_end, "d": d, "v": v, "cot": cot, "R": r_mean, "mech": mech, "shape": shape,
+            "human": human}
 
 
 def perturbations(u: np.ndarray, sigma: float, n: int) -> np.ndarray:
@@ -157,7 +194,7 @@ def perturbations(u: np.ndarray, sigma: float, n: int) -> np.ndarray:
 
 def perturbed_runs(u: np.ndarray, body: str, duration: float, speed: float, sigma: float, n: int) -> list[dict]:
     """:func:`run_one` (default step) of each of the ``n`` :func:`perturbations` of ``u``."""
-    return [run_one(dict(zip(OPTIMISED, from_unit(up))), body, duration, speed=speed)
+    return [run_one(dict(zip(NAMES, from_unit(up))), body, duration, speed=speed)
             for up in perturbations(u, sigma, n)]
 
 
@@ -168,8 +205,9 @@ def evaluate(args) -> tuple[float, list]:
     a walker that falls when its parameters move by ``sigma`` in unit coordinates costs more."""
     u, bodies, duration, robust_dt, speeds, weights, *rest = args
     perturb = rest[0] if rest else None
+    set_space(rest[1] if len(rest) > 1 else "")
     MECH_WEIGHT.update(weights)
-    values = dict(zip(OPTIMISED, from_unit(u)))
+    values = dict(zip(NAMES, from_unit(u)))
     runs = []
     for b in bodies:
         for s in speeds:
@@ -203,6 +241,10 @@ def add_cost_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--cot-weight", type=float, default=0.1, help="weight of the COT in a completed walk's cost")
     ap.add_argument("--stride-range", default="1.0,1.25",
                     help="shape penalty: the stride time range (s), 'lo,hi', or 'none' for no stride term")
+    ap.add_argument("--human-weight", type=float, default=0.0,
+                    help="weight of the human-energetics penalty (neuromech.mechanisms.human_penalty)")
+    ap.add_argument("--extra", default="",
+                    help="also search these table parameters, NAME:LO:HI,... (bounds within the table's)")
     ap.add_argument("--perturb", type=float, default=0.0,
                     help="SD of the parameter perturbations (unit coordinates; 0: none)")
     ap.add_argument("--perturb-n", type=int, default=2, help="perturbed runs per evaluation")
@@ -214,7 +256,7 @@ def cost_settings(args: argparse.Namespace) -> tuple[list[float], dict, tuple | 
     of :func:`add_cost_arguments`."""
     stride = None if args.stride_range == "none" else tuple(float(v) for v in args.stride_range.split(","))
     weights = {"w": args.mech_weight, "shape": args.shape_weight, "r": args.r_weight, "cot": args.cot_weight,
-               "stride": stride}
+               "stride": stride, "human": args.human_weight}
     if args.perturb < 0 or args.perturb_n < 0 or args.perturb_weight < 0:
         raise ValueError(f"--perturb, --perturb-n, --perturb-weight must be >= 0, got {args.perturb}, "
                          f"{args.perturb_n}, {args.perturb_weight}")
@@ -244,6 +286,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(e.code or 0)
     try:
         speeds, weights, perturb = cost_settings(args)
+        set_space(args.extra)
     except ValueError as e:
         print(f"{ap.prog}: error: {e}", file=sys.stderr)
         return 2
@@ -268,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.start:
             p0 = with_values(p0, {k: v for k, v in json.loads(Path(args.start).read_text()).items()
                                   if k in PARAM_NAMES})
-        u0 = to_unit(np.array([p0[PARAM_NAMES.index(n)] for n in OPTIMISED]))
+        u0 = to_unit(np.array([p0[PARAM_NAMES.index(n)] for n in NAMES]))
         es = cma.CMAEvolutionStrategy(u0, args.sigma, {"bounds": [0, 1], "popsize": args.popsize,
                                                        "seed": args.seed, "verbose": -9})
         best = {"cost": math.inf}
@@ -278,14 +321,14 @@ def main(argv: list[str] | None = None) -> int:
     with get_context("spawn").Pool(args.workers) as pool:
         while es.countevals < args.evals and not es.stop() and best["cost"] > args.target:
             U = es.ask()
-            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, weights, perturb)
-                                      for u in U])
+            res = pool.map(evaluate, [(u, bodies, args.duration, args.robust_dt, speeds, weights, perturb,
+                                       args.extra) for u in U])
             costs = [c for c, _ in res]
             es.tell(U, costs)
             i = int(np.argmin(costs))
             if costs[i] < best["cost"]:
                 best = {"cost": costs[i], "runs": res[i][1],
-                        "values": dict(zip(OPTIMISED, map(float, from_unit(U[i]))))}
+                        "values": dict(zip(NAMES, map(float, from_unit(U[i]))))}
                 (out / "best.json").write_text(json.dumps(best, indent=1))
             ckpt.write_bytes(pickle.dumps((es, best, LO.tolist(), HI.tolist())))
             walked = sum(c < 3.0 for c in costs)
