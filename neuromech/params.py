@@ -172,6 +172,11 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("hip_S0_swing", "-", "hip muscle base stimulation in swing", 0.05, STIM_MIN, 0.5,
        "G&H's swing hip laws use S0 = 0.01 (paper-numbers.md §2.8); nominal 0.05 (= hip_S0) keeps the walkers "
        "found before issue 15, which used the stance base in swing too"),
+    _p("swing_hf_GL", "-", "swing hip flexor length feedback gain (on l_ce/l_opt - swing_hf_loff)", 0.0, 0.0, 5.0,
+       "G&H G_HFL = 0.35-0.5 (paper-numbers.md §2.8); nominal 0 (off) keeps the walkers found before issue 15; "
+       "bounds ours (the paper's gain rule 0-5)"),
+    _p("swing_hf_loff", "l_opt", "swing hip flexor length feedback offset", 0.65, 0.3, 1.5,
+       "G&H l_off,HFL = 0.60-0.65 (paper-numbers.md §2.8)"),
     _p("swing_lean_k", "1/rad", "lean term on the swing hip flexor: + k (pitch - hat_ref)", 0.0, -5.0, 5.0,
        "G&H k_lean = 1.15 rad^-1 (paper-numbers.md §2.8, '2 %/deg'); nominal 0 (off) keeps the walkers found "
        "before issue 15; bounds ours"),

@@ -42,13 +42,18 @@ def hat_balance(pitch_d, pitch_rate_d, P, load=1.0):
     return P["hip_S0"] + ca.fmax(0.0, u), P["hip_S0"] + ca.fmax(0.0, -u)
 
 
-def thigh_swing(thigh_d, thigh_rate_d, ref, P, pitch_d=None):
+def thigh_swing(thigh_d, thigh_rate_d, ref, P, pitch_d=None, hf_lce_d=None):
     """Swing PD on the thigh's absolute angle (forward +) towards ``ref``: (S_HE, S_HF), on the
     swing base stimulation ``hip_S0_swing``.  With ``pitch_d`` (delayed HAT pitch, rad) the hip
-    flexor also gets Geyer & Herr's lean term ``swing_lean_k (pitch_d - hat_ref)``."""
+    flexor also gets Geyer & Herr's lean term ``swing_lean_k (pitch_d - hat_ref)``, and with
+    ``hf_lce_d`` (its delayed fibre length, m) their length feedback
+    ``swing_hf_GL max(0, l_ce/l_opt - swing_hf_loff)``, which stretches the flexor into a burst at
+    toe off and fades as the thigh swings forward."""
     u = P["thigh_Kp"] * (ref - thigh_d) - P["thigh_Kd"] * thigh_rate_d
     lean = 0.0 if pitch_d is None else P["swing_lean_k"] * (pitch_d - P["hat_ref"])
-    return P["hip_S0_swing"] + ca.fmax(0.0, -u), P["hip_S0_swing"] + ca.fmax(0.0, u) + lean
+    length = (0.0 if hf_lce_d is None else
+              P["swing_hf_GL"] * ca.fmax(0.0, hf_lce_d / P["HF_l_opt"] - P["swing_hf_loff"]))
+    return P["hip_S0_swing"] + ca.fmax(0.0, -u), P["hip_S0_swing"] + ca.fmax(0.0, u) + lean + length
 
 
 def ankle_swing_torque(angle, rate, P):

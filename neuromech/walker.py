@@ -121,6 +121,7 @@ def state_layout(cfg: SimConfig) -> Layout:
             L.add(f"buf_{sig}_{leg}", cfg.n_ankle, unit)
         L.add(f"buf_thigh_{leg}", cfg.n_hip, "rad")
         L.add(f"buf_thigh_rate_{leg}", cfg.n_hip, "rad/s")
+        L.add(f"buf_hf_l_{leg}", cfg.n_hip, "m")
     L.add("buf_pitch", cfg.n_hip, "rad")
     L.add("buf_pitch_rate", cfg.n_hip, "rad/s")
     L.add("time", 1, "s")
@@ -302,8 +303,8 @@ class Controls(NamedTuple):
     thigh_rate: ca.SX
 
 
-def controls(leg: str, sm: Machines, apf: HillUnit, hip, hip_rate, pitch, pitch_rate, pitch_d, pitch_rate_d,
-             leg_load, S, P) -> Controls:
+def controls(leg: str, sm: Machines, apf: HillUnit, hf: HillUnit, hip, hip_rate, pitch, pitch_rate, pitch_d,
+             pitch_rate_d, leg_load, S, P) -> Controls:
     """Reflexes and PD controllers of a leg (delayed signals from the shift registers)."""
     fF, fV, fL = reflex.apf_feedback(delay.delayed(S[f"buf_apf_F_{leg}"], apf.force),
                                      delay.delayed(S[f"buf_apf_v_{leg}"], apf.v_ce),
@@ -319,7 +320,8 @@ def controls(leg: str, sm: Machines, apf: HillUnit, hip, hip_rate, pitch, pitch_
     ref = ca.if_else(fsm.in_state(sm.knee, fsm.Knee.EARLY_STANCE), P["thigh_ref1"] - P["thigh_retract"],
                      P["thigh_ref1"])
     he_sw, hf_sw = reflex.thigh_swing(delay.delayed(S[f"buf_thigh_{leg}"], thigh),
-                                      delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P, pitch_d)
+                                      delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P, pitch_d,
+                                      delay.delayed(S[f"buf_hf_l_{leg}"], hf.lce))
     stance = fsm.in_state(sm.hip, fsm.Hip.STANCE)
     s_he = reflex.clip_stim(ca.if_else(stance, he_st, he_sw), P)
     s_hf = reflex.clip_stim(ca.if_else(stance, hf_st, hf_sw), P)
@@ -430,8 +432,8 @@ def terms(x, p, cfg: SimConfig) -> Terms:
         t_pd = ca.if_else(fsm.in_state(sm.ankle, fsm.Ankle.SWING), reflex.ankle_swing_torque(ang[2], rate[2], P), 0.0)
         heel, ball = points[f"heel_{leg}"], points[f"ball_{leg}"]
         leg_load = ca.fmin(1.0, (heel.fy + ball.fy) / weight)
-        ctl = controls(leg, sm, hill["APF"], ang[0], rate[0], pitch, pitch_rate, pitch_d, pitch_rate_d, leg_load,
-                       S, P)
+        ctl = controls(leg, sm, hill["APF"], hill["HF"], ang[0], rate[0], pitch, pitch_rate, pitch_d, pitch_rate_d,
+                       leg_load, S, P)
         legs[leg] = Leg(sm, hill, clutches, t_lig, limits, leg_torques(hill, clutches, t_lig, limits, t_pd, P), ctl,
                         foot_events(heel, ball, S[f"loaded_{leg}"], thr, cfg.dt, P), t_pd)
     tau = ca.vertcat(*[t for leg in LEGS for t in legs[leg].tau])
@@ -631,7 +633,7 @@ def next_state(T: Terms):
         new[f"sliding_{leg}"] = ca.vertcat(*(T.points[f"{pt}_{leg}"].sliding_next for pt in POINTS))
         apf, ctl = lg.hill["APF"], lg.controls
         for sig, value in (("apf_F", apf.force), ("apf_v", apf.v_ce), ("apf_l", apf.lce), ("thigh", ctl.thigh),
-                           ("thigh_rate", ctl.thigh_rate)):
+                           ("thigh_rate", ctl.thigh_rate), ("hf_l", lg.hill["HF"].lce)):
             new[f"buf_{sig}_{leg}"] = delay.push(S[f"buf_{sig}_{leg}"], value)
     new["buf_pitch"] = delay.push(S["buf_pitch"], T.pitch)
     new["buf_pitch_rate"] = delay.push(S["buf_pitch_rate"], T.pitch_rate)
