@@ -9,6 +9,7 @@ into ankle state 1) to the next.  Percentages are of the gait cycle.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -160,7 +161,24 @@ def after(res: SimResult, t_from: float) -> SimResult:
     return dataclasses.replace(res, t=res.t[k], X=res.X[k], Y=res.Y[k])
 
 
-def mechanism_penalty(res: SimResult, t_from: float) -> float:
+#: default weights of the parts of :func:`mechanism_penalty` (per leg, on the excesses it documents);
+#: a cost may override them by name (``weights=``)
+MECHANISM_WEIGHTS: dict[str, float] = {"spurious": 1.0, "early_force": 4.0, "length_feedback": 1.0,
+                                       "force_share": 1.0, "push_off": 0.5, "ligament_pct": 0.01,
+                                       "ligament_max": 0.2}
+#: default weights of the parts of :func:`shape_penalty` (per leg, on the excesses it documents)
+SHAPE_WEIGHTS: dict[str, float] = {"soleus_peak": 2.0, "soleus_peak_pct": 0.02, "knee_flexion": 0.03,
+                                   "ke_force": 0.2, "hyperextension": 0.05, "stance_fraction": 5.0, "stride": 2.0}
+
+
+def _weights(defaults: dict[str, float], weights: Mapping[str, float] | None) -> dict[str, float]:
+    unknown = sorted(set(weights or {}) - set(defaults))
+    if unknown:
+        raise ValueError(f"unknown penalty weight(s) {unknown}; allowed: {sorted(defaults)}")
+    return {**defaults, **(weights or {})}
+
+
+def mechanism_penalty(res: SimResult, t_from: float, weights: Mapping[str, float] | None = None) -> float:
     """0 when the paper's gait cycle is there (after ``t_from``, both legs): every stride runs
     the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force
     below 0.05 F_max on average before 30 % of the cycle (penalty: 4 x the excess), its length
@@ -168,7 +186,9 @@ def mechanism_penalty(res: SimResult, t_from: float) -> float:
     stimulation (the paper, Section III-D; penalties: the excesses), push-off of
     at least 0.1 rad plantarflexion after the stance peak (0.5), the hip ligament loaded from within
     30-65 % of the cycle (0.01 per % outside, at most 0.2; 0.2 if never).  Averaged over the
-    legs; 2 where it cannot be measured."""
+    legs; 2 where it cannot be measured.  ``weights``: other weights of these parts by name
+    (:data:`MECHANISM_WEIGHTS`, whose values the numbers above are)."""
+    w = _weights(MECHANISM_WEIGHTS, weights)
     h = after(res, t_from)
     pen = []
     try:
@@ -177,21 +197,24 @@ def mechanism_penalty(res: SimResult, t_from: float) -> float:
             if n < 2:
                 return 2.0
             sp = spurious_strides(h, leg)
-            p = max(sp.values()) / n
+            p = w["spurious"] * (max(sp.values()) / n)
             sol = soleus_feedback(h, leg)
-            p += 4.0 * max(0.0, sol["force_mean_before_30pct"] - 0.05)
-            p += max(0.0, sol["length_fb_mean"] - 0.05) + max(0.0, 0.5 - sol["force_fb_share"])
-            p += 0.0 if push_off(h, leg)["plantarflexion_rad"] >= 0.1 else 0.5
+            p += w["early_force"] * max(0.0, sol["force_mean_before_30pct"] - 0.05)
+            p += (w["length_feedback"] * max(0.0, sol["length_fb_mean"] - 0.05)
+                  + w["force_share"] * max(0.0, 0.5 - sol["force_fb_share"]))
+            p += 0.0 if push_off(h, leg)["plantarflexion_rad"] >= 0.1 else w["push_off"]
             lig = ligament_engagement(h, leg)
             first = lig["first_pct"]
-            p += 0.2 if first is None else min(0.2, 0.01 * max(0.0, 30.0 - first, first - 65.0))
+            cap = w["ligament_max"]
+            p += cap if first is None else min(cap, w["ligament_pct"] * max(0.0, 30.0 - first, first - 65.0))
             pen.append(p)
     except Exception:
         return 2.0
     return float(np.mean(pen))
 
 
-def shape_penalty(res: SimResult, t_from: float, stride_s: tuple[float, float] | None = (1.0, 1.25)) -> float:
+def shape_penalty(res: SimResult, t_from: float, stride_s: tuple[float, float] | None = (1.0, 1.25),
+                  weights: Mapping[str, float] | None = None) -> float:
     """0 when the walk has the paper's and the human's stance shape (after ``t_from``, both
     legs): the soleus force feedback peaks at 0.5-0.9 F_max (the paper: 0.65) within 40-60 %
     of the cycle (50 %) (penalties: 2 x the shortfall or excess, 0.02 per % outside); the knee
@@ -201,21 +224,24 @@ def shape_penalty(res: SimResult, t_from: float, stride_s: tuple[float, float] |
     ~61 %; 5 x the distance outside) and a stride within ``stride_s`` (default 1.0-1.25 s: the
     human preferred stride rate ~54 strides/min, 1.1 s, J Exp Biol 210:3255; 2 per s outside;
     None: no stride term).  Averaged over the legs; 2
-    where it cannot be measured."""
+    where it cannot be measured.  ``weights``: other weights of these parts by name
+    (:data:`SHAPE_WEIGHTS`, whose values the numbers above are)."""
+    w = _weights(SHAPE_WEIGHTS, weights)
     h = after(res, t_from)
     pen = []
     try:
         for leg in ("r", "l"):
             sol = soleus_feedback(h, leg)
-            p = 2.0 * (max(0.0, 0.5 - sol["force_peak"]) + max(0.0, sol["force_peak"] - 0.9))
-            p += 0.02 * max(0.0, abs(sol["force_peak_pct"] - 50.0) - 10.0)
+            p = w["soleus_peak"] * (max(0.0, 0.5 - sol["force_peak"]) + max(0.0, sol["force_peak"] - 0.9))
+            p += w["soleus_peak_pct"] * max(0.0, abs(sol["force_peak_pct"] - 50.0) - 10.0)
             kn = stance_knee(h, leg)
-            p += 0.03 * max(0.0, 10.0 - kn["flexion_deg"]) + 0.2 * max(0.0, 1.0 - kn["ke_force_peak_N"] / 300.0)
-            p += 0.05 * max(0.0, -2.0 - kn["min_stance_deg"])
-            p += 5.0 * max(0.0, abs(stance_fraction(h, leg) - 0.61) - 0.03)
+            p += (w["knee_flexion"] * max(0.0, 10.0 - kn["flexion_deg"])
+                  + w["ke_force"] * max(0.0, 1.0 - kn["ke_force_peak_N"] / 300.0))
+            p += w["hyperextension"] * max(0.0, -2.0 - kn["min_stance_deg"])
+            p += w["stance_fraction"] * max(0.0, abs(stance_fraction(h, leg) - 0.61) - 0.03)
             if stride_s is not None:
                 stride = float(np.mean(np.diff(h.t[heel_strikes(h, leg)])))
-                p += 2.0 * max(0.0, stride - stride_s[1], stride_s[0] - stride)
+                p += w["stride"] * max(0.0, stride - stride_s[1], stride_s[0] - stride)
             pen.append(p)
     except Exception:
         return 2.0

@@ -1,11 +1,10 @@
 """Evaluation backends: serial, local processes, Dask distributed.
 
-Each backend evaluates design vectors with :func:`optim.problem.evaluate_point` for one
-:class:`optim.problem.ProblemSpec` and is a pymoo elementwise runner (``backend(f, X)`` returns
-the ``{"F", "G"}`` dicts, so ``WalkingProblem(spec, elementwise_runner=backend)`` works with
-any pymoo algorithm); :meth:`Backend.map` also returns the metrics, the wall time and the number
-of attempts of every evaluation and calls ``on_result(i, record)`` as each one arrives (the
-store writes it at once, so a crash loses nothing already evaluated).
+Each backend evaluates designs with :func:`optim.problem.evaluate_point` for one
+:class:`optim.problem.ProblemSpec`: :meth:`Backend.map` returns the record of every evaluation
+with its wall time and number of attempts, and calls ``on_result(i, record)`` as each one
+arrives (the store writes it at once, so a crash loses nothing already evaluated).  The one
+pymoo elementwise runner over a backend is :class:`optim.search.StoreRunner`.
 
 * ``serial``: in this process.  No timeout (a hung simulation hangs the run).
 * ``processes``: ``workers`` local processes (``spawn``ed: each imports the package and loads
@@ -42,7 +41,7 @@ OnResult = Callable[[int, dict], None] | None
 
 
 class Backend:
-    """Base class: ``map`` evaluates, ``__call__`` is the pymoo runner interface."""
+    """Base class: ``map`` evaluates."""
 
     name = "base"
     n_workers = 1
@@ -54,9 +53,6 @@ class Backend:
 
     def map(self, X: Sequence[np.ndarray], on_result: OnResult = None) -> list[dict]:
         raise NotImplementedError
-
-    def __call__(self, f, X) -> list[dict]:
-        return [{"F": r["F"], "G": r["G"]} for r in self.map(X)]
 
     def close(self) -> None:
         pass
@@ -199,17 +195,16 @@ class ProcessBackend(Backend):
                     self._replace(k)
                     if i is not None:
                         if attempts[i] > self.retries:
-                            finish(i, {**record_for_failure(self.spec, "crashed",
-                                                            f"worker died {attempts[i]} times"), "wall_s": 0.0})
+                            finish(i, {**record_for_failure(self.spec, "crashed", f"worker died {attempts[i]} times",
+                                                            X[i]), "wall_s": 0.0})
                         else:
                             pending.appendleft(i)
                     continue
                 if w.task is not None and time.perf_counter() - w.t0 > self.timeout_s:
                     i = w.task
                     self._replace(k)
-                    finish(i, {**record_for_failure(self.spec, "timed_out",
-                                                    f"no result within {self.timeout_s:g} s"),
-                               "wall_s": self.timeout_s})
+                    finish(i, {**record_for_failure(self.spec, "timed_out", f"no result within {self.timeout_s:g} s",
+                                                    X[i]), "wall_s": self.timeout_s})
         return results  # type: ignore[return-value]
 
     def close(self) -> None:
@@ -287,13 +282,13 @@ class DaskBackend(Backend):
                     try:
                         finish(i, fut.result())
                     except (FutureCancelledError, Exception) as exc:  # KilledWorker after the retries
-                        finish(i, {**record_for_failure(self.spec, "crashed", f"{type(exc).__name__}: {exc}"),
+                        finish(i, {**record_for_failure(self.spec, "crashed", f"{type(exc).__name__}: {exc}", X[i]),
                                    "wall_s": time.perf_counter() - t0}, attempts=self.retries + 1)
                 elif time.perf_counter() - t0 > self.timeout_s:
                     del running[fut]
                     self._cancel_and_restart(fut)
-                    finish(i, {**record_for_failure(self.spec, "timed_out", f"no result within {self.timeout_s:g} s"),
-                               "wall_s": self.timeout_s})
+                    finish(i, {**record_for_failure(self.spec, "timed_out", f"no result within {self.timeout_s:g} s",
+                                                    X[i]), "wall_s": self.timeout_s})
                     now = time.perf_counter()  # the others waited for the restart: their clocks start again
                     running = {f: (j, now) for f, (j, _) in running.items()}
         return results  # type: ignore[return-value]

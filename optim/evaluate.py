@@ -1,4 +1,5 @@
-"""One evaluation: parameters -> :class:`Metrics` (pure: no file I/O, no plotting, no clock).
+"""One evaluation: parameters -> :class:`Metrics`, and one trial of a design -> :class:`Run`
+(pure: no file I/O, no plotting, no clock).
 
 :func:`evaluate` runs :func:`neuromech.runner.simulate` and measures the run with
 :func:`neuromech.metrics.summarize` and :func:`neuromech.metrics.steps` -- the same measures the
@@ -18,6 +19,12 @@ paper's Fig. 2 gait cycle and mechanisms are there), ``shape_penalty``
 (:func:`neuromech.mechanisms.shape_penalty`, 0 when the stance is human/paper-like) and
 ``mechanism = mechanism_penalty + shape_weight * shape_penalty``, the quantity the optional
 mechanism constraint (:mod:`optim.problem`) bounds.
+
+A :class:`Trial` is one simulation of a design under a robustness check's conditions (the body,
+the initial speed, the step, the duration); :func:`run_trial` simulates it and returns a
+:class:`Run`: its :class:`Metrics` and its records, with the measures the terms of a cost
+(:mod:`optim.terms`) read, each computed once: the steady walk over the second half of the
+record (speed, net COT, R), R over every stride, the mechanism and stance-shape penalties.
 """
 
 from __future__ import annotations
@@ -25,14 +32,20 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
-#: every status a :class:`Metrics` may carry (the first five are the simulator's)
-STATUSES: tuple[str, ...] = ("completed", "fell", "blew_up", "infeasible_start", "timed_out", "error", "crashed")
+from neuromech import metrics as _metrics
+from neuromech.outcome import STATUSES as SIMULATOR_STATUSES
+
+#: every status a :class:`Metrics` may carry: the simulator's, then the evaluation's own
+STATUSES: tuple[str, ...] = (*SIMULATOR_STATUSES, "error", "crashed")
 #: metabolic models of the summary (``neuromech.metrics.MET_MODELS``), eq. 13 is the first
-MET_MODELS: tuple[str, ...] = ("krishnaswamy2011", "umberger2003", "bhargava2004")
+MET_MODELS: tuple[str, ...] = tuple(_metrics.MET_MODELS)
 JOINTS: tuple[str, ...] = ("ankle", "knee", "hip")
+#: the record interval of every trial (s): 5 ms whatever the step
+RECORD_DT = 5e-3
 
 
 @dataclass(frozen=True)
@@ -110,21 +123,37 @@ def mechanism_measure(res, shape_weight: float = 0.0) -> dict[str, float | None]
     return {"mechanism": total, "mechanism_penalty": mech, "shape_penalty": shape}
 
 
+def angle_r_mean(correlations: dict | None) -> float | None:
+    """Mean R (eq. 14) of the ankle, knee and hip angles of a :func:`neuromech.metrics.correlations`
+    result; None when one is missing or not finite."""
+    r = [_num((correlations or {}).get(f"angle_{j}")) for j in JOINTS]
+    return None if any(v is None for v in r) else float(np.mean(r))
+
+
+def r_after(res, t_from: float) -> float | None:
+    """:func:`angle_r_mean` of the right leg's strides from the heel strikes at or after ``t_from``
+    (s); None without two heel strikes or when the correlation cannot be computed."""
+    try:
+        hs = _metrics.gait_events(res)["r"].heel_strike
+        hs = hs[hs >= t_from]
+        return angle_r_mean(_metrics.correlations(res, hs)) if hs.size >= 2 else None
+    except Exception:  # a run too short or too broken to correlate has no R
+        return None
+
+
 def metrics_from_result(res, duration: float, shape_weight: float = 0.0) -> Metrics:
     """:class:`Metrics` of a finished :class:`neuromech.runner.SimResult` (``shape_weight``:
     of the mechanism measure, see :func:`mechanism_measure`)."""
-    from neuromech import metrics
-
     status = str(res.status)
     if status == "infeasible_start":
         return Metrics.failed(status, str(res.cause), duration)
-    s = metrics.summarize(res)
-    r_all = s.get("R") or {}
-    r = {j: _num(r_all.get(f"angle_{j}")) for j in JOINTS}
-    r_mean = float(np.mean(list(r.values()))) if all(v is not None for v in r.values()) else None
+    s = _metrics.summarize(res)
+    r = {j: _num((s.get("R") or {}).get(f"angle_{j}")) for j in JOINTS}
+    r_mean = angle_r_mean(s.get("R"))
     cot = {m: _num((s.get("cot_J_per_N_m") or {}).get(m)) for m in MET_MODELS}
     return Metrics(status=str(status), cause=str(res.cause), time_walked=float(res.t_end), duration=float(duration),
-                   distance=_num(s["distance_m"]) or 0.0, steps=int(metrics.steps(res)), speed=_num(s.get("speed_m_s")),
+                   distance=_num(s["distance_m"]) or 0.0, steps=int(_metrics.steps(res)),
+                   speed=_num(s.get("speed_m_s")),
                    cot=cot, r=r, r_mean=r_mean, strides=int(s.get("strides_analysed") or 0),
                    **mechanism_measure(res, shape_weight))
 
@@ -158,3 +187,117 @@ def warm_up(cfg=None) -> None:
     load_body()
     for name in ("winter1991", "dorschky2019"):
         load_reference(name)
+
+
+# ----------------------------------------------------------------------------- trials and runs
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One simulation of a design, a robustness check's conditions.
+
+    ``body``: a shipped participant (``"WBDS01"``, ``"p01"``), a participant TOML, ``"nominal"``,
+    or None for the problem's own participant; ``speed``: the initial forward speed (m/s) of
+    :func:`neuromech.runner.initial_state`, or None for the simulator's checked default start;
+    ``dt``: the step (s); ``duration``: simulated time (s), None for the cost's.  Records are kept
+    every :data:`RECORD_DT` whatever the step."""
+
+    body: str | None = None
+    speed: float | None = None
+    dt: float = 5e-4
+    duration: float | None = None
+
+    def config(self):
+        """The :class:`neuromech.walker.SimConfig` of the trial."""
+        from neuromech.walker import SimConfig
+
+        return SimConfig(dt=self.dt, substeps=max(1, round(RECORD_DT / self.dt)))
+
+
+class Run:
+    """One finished trial: its :class:`Metrics` and, when it simulated, its records ``res`` (a
+    :class:`neuromech.runner.SimResult`), with the measures of :mod:`optim.terms` computed once.
+
+    Steady walk: the second half of the record, from ``res.t[len(res.t) // 2]`` (as the mechanism
+    measure).  Every measure is None when the run has no records or cannot define it."""
+
+    def __init__(self, trial: Trial, metrics: Metrics, res=None) -> None:
+        self.trial, self.metrics, self.res = trial, metrics, res
+        self._penalties: dict = {}
+
+    @property
+    def completed(self) -> bool:
+        return self.metrics.completed
+
+    @cached_property
+    def _half(self) -> int | None:
+        return None if self.res is None or len(self.res.t) < 2 else len(self.res.t) // 2
+
+    @cached_property
+    def steady_from(self) -> float | None:
+        """Start (s) of the steady walk."""
+        return None if self._half is None else float(self.res.t[self._half])
+
+    @cached_property
+    def steady_speed(self) -> float | None:
+        """Forward hip speed (m/s) over the steady walk."""
+        if self._half is None:
+            return None
+        x, t, h = self.res.x("x"), self.res.t, self._half
+        return _num((x[-1] - x[h]) / (t[-1] - t[h]))
+
+    @cached_property
+    def steady_cot(self) -> float | None:
+        """Net COT (J/(N m), eq. 13, Krishnaswamy) over the steady walk
+        (:func:`neuromech.metrics.cost_of_transport`); None below its shortest distance."""
+        if self._half is None:
+            return None
+        try:
+            return _num(_metrics.cost_of_transport(self.res, MET_MODELS[0], self._half, len(self.res.t) - 1))
+        except (ValueError, ZeroDivisionError, FloatingPointError):
+            return None
+
+    @cached_property
+    def steady_r(self) -> float | None:
+        """Mean joint-angle R over the strides of the steady walk (:func:`r_after`)."""
+        return None if self._half is None else r_after(self.res, self.steady_from)
+
+    @cached_property
+    def whole_r(self) -> float | None:
+        """Mean joint-angle R over every stride of the record (:func:`r_after` from 0)."""
+        return None if self.res is None else r_after(self.res, 0.0)
+
+    def penalty(self, name: str, **kw) -> float | None:
+        """:func:`neuromech.mechanisms.mechanism_penalty` (``name = "mechanism"``) or
+        ``shape_penalty`` (``"shape"``) over the steady walk, with keyword arguments ``kw``."""
+        from neuromech import mechanisms
+
+        key = (name, tuple(sorted((k, repr(v)) for k, v in kw.items())))
+        if key not in self._penalties:
+            f = {"mechanism": mechanisms.mechanism_penalty, "shape": mechanisms.shape_penalty}[name]
+            self._penalties[key] = None if self._half is None else _guarded(lambda r, t: f(r, t, **kw), self.res,
+                                                                            self.steady_from)
+        return self._penalties[key]
+
+    def summary(self) -> dict:
+        """JSON-ready facts of the run (stored with the evaluation)."""
+        m = self.metrics
+        return {"body": self.trial.body, "speed0": self.trial.speed, "dt": self.trial.dt, "duration": m.duration,
+                "status": m.status, "cause": m.cause, "time_walked": m.time_walked, "speed": m.speed,
+                "cot": m.cot.get(MET_MODELS[0]), "r_mean": m.r_mean, "mechanism": m.mechanism}
+
+
+def run_trial(p: np.ndarray, trial: Trial, duration: float, shape_weight: float = 0.0) -> Run:
+    """Simulate ``trial`` of the full parameter vector ``p`` for ``duration`` s (the trial's own
+    duration when it has one) and measure it; never raises for a bad parameter set (a failure is
+    an "error" status without records)."""
+    from neuromech.runner import initial_state, simulate
+
+    duration = trial.duration or duration
+    try:
+        cfg = trial.config()
+        x0 = None if trial.speed is None else initial_state(p, cfg, speed=trial.speed)
+        res = simulate(np.asarray(p, float), duration, cfg, x0=x0)
+        return Run(trial, metrics_from_result(res, duration, shape_weight), res)
+    except Exception as exc:  # a failed evaluation is a result, not a crash of the search
+        return Run(trial, Metrics.failed("error", f"{type(exc).__name__}: {exc}", duration))

@@ -123,42 +123,56 @@ def robust(check: dict, band: tuple[float, float], mechanism_max: float | None =
 
 
 def stored_spec(store: Store):
-    """The :class:`optim.problem.ProblemSpec` of the run in ``store``."""
+    """The :class:`optim.problem.ProblemSpec` of the run in ``store`` (also of a store written
+    before costs were recorded: the paper's problem of its flat settings)."""
+    from optim.cost import Cost, paper_cost
     from optim.problem import ProblemSpec
 
     s = store.get("spec")
-    return ProblemSpec(participant=s["participant"], fixed=tuple((k, v) for k, v in s["fixed"]),
-                       duration=s["duration"], dt=s["dt"], band=tuple(s["band"]),
-                       mechanism_max=s.get("mechanism_max"), shape_weight=s.get("shape_weight", 0.0))
+    fixed = tuple((k, v) for k, v in s["fixed"])
+    if "cost" in s:
+        cost = Cost.from_json(s["cost"])
+    else:
+        cost = paper_cost(duration=s["duration"], dt=s["dt"], band=tuple(s["band"]),
+                          mechanism_max=s.get("mechanism_max"), shape_weight=s.get("shape_weight", 0.0))
+    return ProblemSpec(participant=s["participant"], fixed=fixed, cost=cost)
+
+
+def _seed(store: Store):
+    s = store.get("spec", {})
+    return (s.get("stage") or {}).get("seed", s.get("seed"))
 
 
 def optimum_params(store: Store, row) -> dict[str, float]:
-    """``{name: value}`` of every non-body parameter of the evaluated ``row``."""
+    """``{name: value}`` of every non-body parameter of the evaluated ``row``: the run's base
+    values with the row's stored parameter values (decoded once, by its evaluation)."""
     from eom.params import BODY_PARAM_NAMES
-    from neuromech.params import PARAM_NAMES
-    from optim.problem import Context
+    from neuromech.params import PARAM_NAMES, with_values
+    from optim.problem import base_params
 
-    p = Context(stored_spec(store)).params(np.frombuffer(row["x"], dtype="<f8"))
+    spec = stored_spec(store)
+    p = with_values(base_params(spec.participant, dict(spec.fixed)), json.loads(row["params"]))
     return {n: float(v) for n, v in zip(PARAM_NAMES, p) if n not in BODY_PARAM_NAMES}
 
 
 def robustness(store: Store, row, duration: float = 20.0) -> dict:
-    """Re-simulate the evaluated ``row``: at half the step (and the same 5-ms records) for
-    ``duration``, and at the search's step for twice ``duration``.  A gait that exists only at
-    one step or only for ``duration`` is a numerical accident (issue 8)."""
-    from dataclasses import replace
-
-    from optim.evaluate import evaluate
-    from optim.problem import Context
+    """Re-simulate the evaluated ``row``: at half the step of the run's first trial (and the same
+    5-ms records) for ``duration``, and at its step for twice ``duration``.  A gait that exists
+    only at one step or only for ``duration`` is a numerical accident (issue 8)."""
+    from neuromech.params import PARAM_INDEX
+    from optim.evaluate import Trial, run_trial
+    from optim.problem import base_params
 
     spec = stored_spec(store)
-    ctx = Context(spec)
-    p = ctx.params(np.frombuffer(row["x"], dtype="<f8"))
-    half = replace(ctx.cfg, dt=ctx.cfg.dt / 2, substeps=ctx.cfg.substeps * 2)
+    p = base_params(spec.participant, dict(spec.fixed))
+    for k, v in json.loads(row["params"]).items():
+        p[PARAM_INDEX[k]] = v
+    dt = spec.cost.trials[0].dt
     out = {}
-    for name, cfg, dur in (("half_step", half, duration), ("double_duration", ctx.cfg, 2 * duration)):
-        m = evaluate(p, dur, cfg, shape_weight=spec.shape_weight)
-        out[name] = {"dt": cfg.dt, "duration": dur, "status": m.status, "cause": m.cause,
+    for name, trial in (("half_step", Trial(dt=dt / 2, duration=duration)),
+                        ("double_duration", Trial(dt=dt, duration=2 * duration))):
+        m = run_trial(p, trial, duration, spec.cost.shape_weight).metrics
+        out[name] = {"dt": trial.dt, "duration": trial.duration, "status": m.status, "cause": m.cause,
                      "time_walked": m.time_walked, "speed": m.speed, "cot_krishnaswamy2011": m.cot["krishnaswamy2011"],
                      "r_mean": m.r_mean, "mechanism": m.mechanism}
     return out
@@ -198,7 +212,7 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
         sessions = int(store.get("sessions", 0))
         info = {
             "commands": _commands(store, sessions, command),
-            "seed": store.get("spec", {}).get("seed"),
+            "seed": _seed(store),
             "participant": store.get("spec", {}).get("participant"),
             "config": store.get("config"),
             "generations": gens[-1]["generation"] if gens else 0,
@@ -215,9 +229,8 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
         if best is not None:
             rob = None
             if check:
-                band = tuple(store.get("spec")["band"])
-                duration = float(store.get("spec")["duration"])
-                mech_max = store.get("spec").get("mechanism_max")
+                cost = stored_spec(store).cost
+                band, duration, mech_max = cost.band, cost.duration, cost.mechanism_max
                 rejected = []
                 for cand in ranked_candidates(rows, human)[:max_checks]:
                     c = robustness(store, cand, duration)

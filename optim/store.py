@@ -3,19 +3,27 @@
 Tables
 ------
 ``run``          key/value settings of the run (JSON values): spec, seed, configuration, sessions.
-``evaluations``  every evaluated individual, committed as it arrives: generation, index in the
-                 generation, design vector (float64 bytes, exact) and parameter values (JSON,
-                 the 28 optimised ones by name), objectives f1 (eq. 12) and f2 (eq. 14),
-                 constraint g, status, cause, time walked, distance, steps, speed, COT per
-                 metabolic model, R per joint and mean R, the mechanism measure and its two
-                 parts (:func:`optim.evaluate.mechanism_measure`; NULL for runs that did not
-                 complete, and in rows stored before these columns existed: a store without
-                 them gets them on opening), wall time (s), attempts, session.
+``evaluations``  every evaluated design, committed as it arrives: generation, index in the
+                 generation, design vector (unit coordinates, float64 bytes, exact) and parameter
+                 values (JSON, the 28 optimised ones by name, decoded once by the evaluation),
+                 objectives f1 and f2 (the paper's: eq. 12, eq. 14) and constraint g (NULL where
+                 the cost has fewer), all of them as JSON (``objectives``: ``{"F": [...], "G":
+                 [...]}``, exact), ``walker`` (every trial of the cost completed inside its speed
+                 band), status, cause, time walked, distance, steps, speed, COT per metabolic
+                 model, R per joint and mean R, the mechanism measure and its two parts
+                 (:func:`optim.evaluate.mechanism_measure`) -- all of the first trial; NULL for
+                 runs that did not complete --, every trial's and perturbed run's facts (JSON
+                 ``trials``), wall time (s), attempts, session.  A store written before a column
+                 existed gets it on opening (NULL in the old rows).
 ``generations``  one row per finished generation: counts, best values, stall counter, elapsed
                  time, and its split: evaluation (backend), store writes, optimiser (pymoo's
                  selection and variation, stop rule, checkpoint).
-``checkpoints``  after every generation: the pickled pymoo algorithm (population, state and its
-                 ``numpy.random.Generator``), the RNG state as JSON (readable), the stop-rule state.
+``checkpoints``  after every generation, JSON: the stop-rule state, the evaluation count, the
+                 elapsed time, the hashes of the population and the algorithm's random generator
+                 state.  No algorithm object is stored: a resume replays the run from the stored
+                 evaluations (:mod:`optim.search`) and checks that it reproduces this checkpoint.
+                 Stores whose checkpoints are pickled algorithms (written before) are refused for a
+                 resume (:attr:`Store.legacy_checkpoints`); their evaluations still read.
 
 The database runs in WAL mode with ``synchronous=NORMAL``: every row is committed as it is
 written, so a process killed at any moment (even SIGKILL) leaves every committed row intact
@@ -28,12 +36,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import pickle
 import sqlite3
 import time
 from pathlib import Path
 
 import numpy as np
+
+from optim.evaluate import JOINTS, MET_MODELS
 
 STORE_NAME = "store.sqlite"
 
@@ -49,9 +58,10 @@ CREATE TABLE IF NOT EXISTS evaluations (
     f1 REAL, f2 REAL, g REAL,
     status TEXT NOT NULL, cause TEXT,
     time_walked REAL, duration REAL, distance REAL, steps INTEGER, speed REAL, strides INTEGER,
-    cot_krishnaswamy2011 REAL, cot_umberger2003 REAL, cot_bhargava2004 REAL,
+    {cot_columns},
     r_ankle REAL, r_knee REAL, r_hip REAL, r_mean REAL,
     mechanism REAL, mechanism_penalty REAL, shape_penalty REAL,
+    objectives TEXT, walker INTEGER, trials TEXT,
     wall_s REAL, attempts INTEGER, session INTEGER, created REAL,
     UNIQUE (generation, idx)
 );
@@ -62,17 +72,18 @@ CREATE TABLE IF NOT EXISTS generations (
     best_cot REAL, best_r REAL, front_size INTEGER, stall INTEGER, elapsed_s REAL,
     eval_s REAL, store_s REAL, optimiser_s REAL, finished REAL
 );
-CREATE TABLE IF NOT EXISTS checkpoints (
-    generation INTEGER PRIMARY KEY, algorithm BLOB NOT NULL, rng_state TEXT, state TEXT, created REAL
-);
-"""
+CREATE TABLE IF NOT EXISTS checkpoints (generation INTEGER PRIMARY KEY, state TEXT NOT NULL, created REAL);
+""".replace("{cot_columns}", ", ".join(f"cot_{m} REAL" for m in MET_MODELS))
 
-#: the mechanism measure's columns (added to stores written before they existed)
+#: the mechanism measure's columns
 MECHANISM_COLUMNS = ("mechanism", "mechanism_penalty", "shape_penalty")
+#: columns added after the first stores were written (added to those on opening)
+ADDED_COLUMNS = {**dict.fromkeys(MECHANISM_COLUMNS, "REAL"), "objectives": "TEXT", "walker": "INTEGER",
+                 "trials": "TEXT"}
 EVAL_COLUMNS = ("generation", "idx", "x_hash", "x", "params", "f1", "f2", "g", "status", "cause", "time_walked",
-                "duration", "distance", "steps", "speed", "strides", "cot_krishnaswamy2011", "cot_umberger2003",
-                "cot_bhargava2004", "r_ankle", "r_knee", "r_hip", "r_mean", *MECHANISM_COLUMNS, "wall_s", "attempts",
-                "session", "created")
+                "duration", "distance", "steps", "speed", "strides", *(f"cot_{m}" for m in MET_MODELS),
+                *(f"r_{j}" for j in JOINTS), "r_mean", *MECHANISM_COLUMNS, "objectives", "walker", "trials",
+                "wall_s", "attempts", "session", "created")
 
 
 def x_hash(x: np.ndarray) -> str:
@@ -94,9 +105,11 @@ class Store:
         self.db.execute("PRAGMA synchronous=NORMAL")
         self.db.executescript(_SCHEMA)
         have = {r[1] for r in self.db.execute("PRAGMA table_info(evaluations)")}
-        for col in MECHANISM_COLUMNS:
+        for col, kind in ADDED_COLUMNS.items():
             if col not in have:
-                self.db.execute(f"ALTER TABLE evaluations ADD COLUMN {col} REAL")
+                self.db.execute(f"ALTER TABLE evaluations ADD COLUMN {col} {kind}")
+        #: the checkpoints are pickled algorithms (a store written before replayed resumes)
+        self.legacy_checkpoints = "algorithm" in {r[1] for r in self.db.execute("PRAGMA table_info(checkpoints)")}
         self.db.row_factory = sqlite3.Row
 
     def close(self) -> None:
@@ -111,17 +124,20 @@ class Store:
         return default if row is None else json.loads(row[0])
 
     # ---------------------------------------------------------------- evaluations
-    def add_evaluation(self, generation: int, idx: int, x: np.ndarray, names: tuple[str, ...], values: np.ndarray,
-                       rec: dict, session: int = 0) -> None:
-        """Insert one evaluation (ignored if this (generation, idx) is already stored)."""
+    def add_evaluation(self, generation: int, idx: int, x: np.ndarray, rec: dict, session: int = 0) -> None:
+        """Insert one evaluation record (:func:`optim.problem.record`; ignored if this
+        (generation, idx) is already stored)."""
         m = rec["metrics"]
         cot, r = m.get("cot") or {}, m.get("r") or {}
+        F, G = [float(v) for v in rec["F"]], [float(v) for v in rec["G"]]
         row = (generation, idx, x_hash(x), np.ascontiguousarray(x, dtype="<f8").tobytes(),
-               json.dumps(dict(zip(names, map(float, values)))), float(rec["F"][0]), float(rec["F"][1]),
-               float(rec["G"][0]), m["status"], m["cause"], m["time_walked"], m["duration"], m["distance"], m["steps"],
-               m["speed"], m.get("strides", 0), cot.get("krishnaswamy2011"), cot.get("umberger2003"),
-               cot.get("bhargava2004"), r.get("ankle"), r.get("knee"), r.get("hip"), m.get("r_mean"),
-               *(m.get(c) for c in MECHANISM_COLUMNS), rec.get("wall_s"), rec.get("attempts", 1), session, time.time())
+               json.dumps(rec.get("values") or {}), F[0], F[1] if len(F) > 1 else None, G[0] if G else None,
+               m["status"], m["cause"], m["time_walked"], m["duration"], m["distance"], m["steps"],
+               m["speed"], m.get("strides", 0), *(cot.get(k) for k in MET_MODELS), *(r.get(j) for j in JOINTS),
+               m.get("r_mean"), *(m.get(c) for c in MECHANISM_COLUMNS), json.dumps({"F": F, "G": G}),
+               None if rec.get("walker") is None else int(bool(rec["walker"])),
+               json.dumps({"trials": rec.get("trials", []), "perturbed": rec.get("perturbed", [])}),
+               rec.get("wall_s"), rec.get("attempts", 1), session, time.time())
         self.db.execute(f"INSERT OR IGNORE INTO evaluations ({', '.join(EVAL_COLUMNS)}) "
                         f"VALUES ({', '.join('?' * len(EVAL_COLUMNS))})", row)
 
@@ -140,8 +156,8 @@ class Store:
         return self.db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
 
     # ---------------------------------------------------------------- generations and checkpoints
-    def checkpoint(self, generation: int, algorithm_blob: bytes, rng_state: dict, state: dict, summary: dict) -> None:
-        """The generation's checkpoint and summary row, in one transaction."""
+    def checkpoint(self, generation: int, state: dict, summary: dict) -> None:
+        """The generation's checkpoint (JSON ``state``) and summary row, in one transaction."""
         cols = ("generation", "n_eval", "n_total", "walkers", "in_band", "best_cot", "best_r", "front_size", "stall",
                 "elapsed_s", "eval_s", "store_s", "optimiser_s", "finished")
         vals = (generation, *(summary.get(c) for c in cols[1:-1]), time.time())
@@ -149,23 +165,20 @@ class Store:
         try:
             self.db.execute(f"INSERT OR REPLACE INTO generations ({', '.join(cols)}) VALUES "
                             f"({', '.join('?' * len(cols))})", vals)
-            self.db.execute("INSERT OR REPLACE INTO checkpoints (generation, algorithm, rng_state, state, created) "
-                            "VALUES (?, ?, ?, ?, ?)",
-                            (generation, algorithm_blob, json.dumps(rng_state, default=str), json.dumps(state),
-                             time.time()))
+            self.db.execute("INSERT OR REPLACE INTO checkpoints (generation, state, created) VALUES (?, ?, ?)",
+                            (generation, json.dumps(state), time.time()))
             self.db.execute("DELETE FROM checkpoints WHERE generation < ?", (generation - 2,))
             self.db.execute("COMMIT")
         except BaseException:
             self.db.execute("ROLLBACK")
             raise
 
-    def last_checkpoint(self) -> tuple[int, object, dict] | None:
-        """``(generation, algorithm, state)`` of the newest checkpoint, or None."""
-        row = self.db.execute("SELECT generation, algorithm, state FROM checkpoints "
-                              "ORDER BY generation DESC LIMIT 1").fetchone()
+    def last_checkpoint(self) -> tuple[int, dict] | None:
+        """``(generation, state)`` of the newest checkpoint, or None."""
+        row = self.db.execute("SELECT generation, state FROM checkpoints ORDER BY generation DESC LIMIT 1").fetchone()
         if row is None:
             return None
-        return row["generation"], pickle.loads(row["algorithm"]), json.loads(row["state"])
+        return row["generation"], json.loads(row["state"])
 
     def generations(self) -> list[sqlite3.Row]:
         return self.db.execute("SELECT * FROM generations ORDER BY generation").fetchall()
@@ -176,12 +189,18 @@ def row_to_record(row: sqlite3.Row) -> dict:
     metrics = {
         "status": row["status"], "cause": row["cause"], "time_walked": row["time_walked"],
         "duration": row["duration"], "distance": row["distance"], "steps": row["steps"], "speed": row["speed"],
-        "cot": {m: row[f"cot_{m}"] for m in ("krishnaswamy2011", "umberger2003", "bhargava2004")},
-        "r": {j: row[f"r_{j}"] for j in ("ankle", "knee", "hip")}, "r_mean": row["r_mean"],
-        "strides": row["strides"], **{c: row[c] for c in MECHANISM_COLUMNS},
+        "cot": {m: row[f"cot_{m}"] for m in MET_MODELS}, "r": {j: row[f"r_{j}"] for j in JOINTS},
+        "r_mean": row["r_mean"], "strides": row["strides"], **{c: row[c] for c in MECHANISM_COLUMNS},
     }
-    return {"F": np.array([row["f1"], row["f2"]]), "G": np.array([row["g"]]), "metrics": metrics,
-            "wall_s": row["wall_s"], "attempts": row["attempts"]}
+    if row["objectives"] is not None:
+        fg = json.loads(row["objectives"])
+        F, G = np.array(fg["F"], float), np.array(fg["G"], float)
+    else:  # a row stored before the objectives column: the paper's two objectives and constraint
+        F, G = np.array([row["f1"], row["f2"]]), np.array([row["g"]])
+    trials = json.loads(row["trials"]) if row["trials"] else {}
+    return {"F": F, "G": G, "metrics": metrics, "trials": trials.get("trials", []),
+            "perturbed": trials.get("perturbed", []), "walker": None if row["walker"] is None else bool(row["walker"]),
+            "values": json.loads(row["params"]), "wall_s": row["wall_s"], "attempts": row["attempts"]}
 
 
 def rows_as_dicts(rows) -> list[dict]:

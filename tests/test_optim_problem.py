@@ -8,19 +8,9 @@ import numpy as np
 import pytest
 
 from optim.evaluate import JOINTS, MET_MODELS, Metrics, evaluate
-from optim.problem import (
-    COT_CAP,
-    FALL_BASE,
-    SPEED_BAND,
-    Context,
-    ProblemSpec,
-    Scaling,
-    WalkingProblem,
-    constraint,
-    cost_eq12,
-    cost_eq14,
-    objectives,
-)
+from optim.objectives import COT_CAP, FALL_BASE, SPEED_BAND, constraint, cost_eq12, cost_eq14, objectives
+from optim.problem import Context, ProblemSpec, WalkingProblem
+from optim.space import Scaling
 
 T = 20.0
 
@@ -95,7 +85,7 @@ def test_walker_constraint_alone_drops_walkers() -> None:
     assert survivors([constraint(m) for m in ms]) == [0, 3]
 
 
-def test_scaling_log_where_a_decade_or_more() -> None:
+def test_the_design_space_is_the_unit_cube_log_scaled_where_a_decade_or_more() -> None:
     from neuromech.params import OPTIMISED, optimised_bounds
 
     s = Scaling()
@@ -103,9 +93,12 @@ def test_scaling_log_where_a_decade_or_more() -> None:
     logged = {n for n, flag in zip(OPTIMISED, s.log) if flag}
     assert {"APF_k", "HE_k", "HF_k", "AD_k", "AKP_k", "KE_k", "KF_k", "KHP_k", "KHA_k", "lig_k",
             "APF_f_max", "APF_l_opt"} == logged
+    assert np.array_equal(s.xl, np.zeros(28)) and np.array_equal(s.xu, np.ones(28))
     assert np.allclose(s.decode(s.xl), lo) and np.allclose(s.decode(s.xu), hi)
     x = np.random.default_rng(1).uniform(s.xl, s.xu)
     assert np.allclose(s.encode(s.decode(x)), x)
+    k = OPTIMISED.index("APF_k")  # log-scaled: the geometric mean of the bounds sits at 0.5
+    assert s.decode(np.full(28, 0.5))[k] == pytest.approx(np.sqrt(lo[k] * hi[k]))
     assert len(OPTIMISED) == WalkingProblem(ProblemSpec()).n_var == 28
 
 
@@ -151,7 +144,7 @@ def test_metrics_are_the_reports_measures() -> None:
 
 def _speed_only_constraint(m: Metrics) -> float:
     """The staged constraint as it was before the mechanism constraint existed (a copy)."""
-    from optim.problem import fall_term
+    from optim.objectives import fall_term
 
     if not m.completed:
         return 1.0 + fall_term(m)
@@ -187,7 +180,7 @@ def test_without_mechanism_max_the_constraint_is_unchanged() -> None:
 
 
 def test_band_walk_over_the_mechanism_limit_violates_in_the_open_unit_interval() -> None:
-    from optim.problem import M_ERR_SCALE
+    from optim.objectives import M_ERR_SCALE
 
     lim = 0.2
     assert constraint(walk(speed=1.25, mechanism=0.1), mechanism_max=lim) == 0.0
@@ -244,18 +237,20 @@ def test_spec_mechanism_fields_reach_the_evaluation(monkeypatch) -> None:
     """evaluate_point passes shape_weight to the evaluation and mechanism_max to the constraint;
     record_for_failure keeps a failure a faller."""
     import optim.problem as problem
+    from optim.cost import paper_cost
+    from optim.evaluate import Run
 
     seen = {}
 
-    def fake(p, duration, cfg, shape_weight=0.0):
+    def fake(p, trial, duration, shape_weight=0.0):
         seen["shape_weight"] = shape_weight
-        return walk(speed=1.25, mechanism=0.5)
+        return Run(trial, walk(speed=1.25, mechanism=0.5))
 
-    monkeypatch.setattr(problem, "evaluate", fake)
+    monkeypatch.setattr(problem, "run_trial", fake)
     x = Scaling().xl
-    off = problem.evaluate_point(ProblemSpec(duration=1.0), x)
+    off = problem.evaluate_point(ProblemSpec(cost=paper_cost(duration=1.0)), x)
     assert off["G"][0] == 0.0 and off["metrics"]["mechanism"] == 0.5 and seen["shape_weight"] == 0.0
-    on = problem.evaluate_point(ProblemSpec(duration=1.0, mechanism_max=0.2, shape_weight=2.0), x)
+    on = problem.evaluate_point(ProblemSpec(cost=paper_cost(duration=1.0, mechanism_max=0.2, shape_weight=2.0)), x)
     assert 0.0 < on["G"][0] < 1.0 and seen["shape_weight"] == 2.0
-    failed = problem.record_for_failure(ProblemSpec(duration=1.0, mechanism_max=0.2), "crashed", "x")
+    failed = problem.record_for_failure(ProblemSpec(cost=paper_cost(duration=1.0, mechanism_max=0.2)), "crashed", "x")
     assert failed["G"][0] == 2.0 and failed["metrics"]["mechanism"] is None

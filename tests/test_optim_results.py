@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from optim.problem import SPEED_BAND
+from optim.objectives import SPEED_BAND
 from studies.fit_participants import PARTICIPANTS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -93,8 +93,9 @@ def test_archive_carries_m_and_optimum_respects_the_mechanism_limit(tmp_path: Pa
     import numpy as np
 
     from optim.evaluate import Metrics
-    from optim.problem import Scaling, objectives
+    from optim.objectives import objectives
     from optim.results import ARCHIVE_COLUMNS, HUMAN_NET_COT, write_results
+    from optim.space import Scaling
     from optim.store import Store
 
     mean = HUMAN_NET_COT[0]
@@ -107,7 +108,7 @@ def test_archive_carries_m_and_optimum_respects_the_mechanism_limit(tmp_path: Pa
             m = _band_walk(mean, r, mech)
             F, G = objectives(Metrics.from_dict(m), mechanism_max=0.2)
             x = rng.uniform(s.xl, s.xu)
-            store.add_evaluation(1, k, x, s.names, s.decode(x), {"F": F, "G": G, "metrics": m})
+            store.add_evaluation(1, k, x, {"F": F, "G": G, "metrics": m, "values": s.values(x)})
         assert [row["g"] > 0 for row in store.evaluations()] == [False, True, False]
     finally:
         store.close()

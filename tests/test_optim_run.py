@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from optim.config import ConfigError, load_config, parse_config
-from optim.nsga import final_population, main, run
+from optim.nsga import main, run
+from optim.search import final_population
 from optim.store import Store
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -189,7 +190,7 @@ def test_bad_config_rejected_naming_the_field(over: dict, field: str, tmp_path: 
 
 
 def test_mechanism_fields_validated_naming_field_and_range_and_off_by_default(tmp_path: Path) -> None:
-    from optim.nsga import _spec_json, spec_of
+    from optim.nsga import spec_of
 
     for over in ({"mechanism_max": -0.5}, {"shape_weight": "heavy"}):
         (name, v), = over.items()
@@ -198,13 +199,11 @@ def test_mechanism_fields_validated_naming_field_and_range_and_off_by_default(tm
         assert str(e.value) == f"{name} = {v!r}: must be a finite number >= 0.0"
     off = parse_config({"out": "o"}, tmp_path)
     assert off.mechanism_max is None and off.shape_weight == 0.0
-    assert spec_of(off).mechanism_max is None and spec_of(off).shape_weight == 0.0
-    # a run stored before the mechanism fields existed still resumes under a config without them
-    assert not {"mechanism_max", "shape_weight"} & set(_spec_json(spec_of(off), off))
+    assert spec_of(off).cost.mechanism_max is None and spec_of(off).cost.shape_weight == 0.0
     on = parse_config({"out": "o", "mechanism_max": 0, "shape_weight": 0.5}, tmp_path)
     assert on.mechanism_max == 0.0 and isinstance(on.mechanism_max, float) and on.shape_weight == 0.5
-    assert (spec_of(on).mechanism_max, spec_of(on).shape_weight) == (0.0, 0.5)
-    assert _spec_json(spec_of(on), on)["mechanism_max"] == 0.0 and on.as_json()["shape_weight"] == 0.5
+    assert (spec_of(on).cost.mechanism_max, spec_of(on).cost.shape_weight) == (0.0, 0.5)
+    assert on.as_json()["shape_weight"] == 0.5
 
 
 def test_bad_config_file_cli(tmp_path: Path, capsys) -> None:
@@ -221,11 +220,13 @@ def test_bad_config_file_cli(tmp_path: Path, capsys) -> None:
 
 def test_hung_simulation_timed_out_and_dead_worker_retried(tmp_path: Path) -> None:
     from optim.backends import ProcessBackend
-    from optim.problem import ProblemSpec, Scaling
+    from optim.cost import paper_cost
+    from optim.problem import ProblemSpec
+    from optim.space import Scaling
 
     s = Scaling()
     mid = 0.5 * (s.xl[0] + s.xu[0])
-    base = {"participant": None, "duration": 0.3}
+    base = {"participant": None, "cost": paper_cost(duration=0.3)}
     hang = ProblemSpec(**base, fault=(("kind", "hang"), ("below", mid)))
     with ProcessBackend(hang, workers=2, timeout_s=3.0) as b:
         recs = b.map([s.xl, s.xu])
@@ -240,10 +241,12 @@ def test_hung_simulation_timed_out_and_dead_worker_retried(tmp_path: Path) -> No
 @pytest.mark.slow
 def test_worker_dying_every_time_is_recorded_as_crashed() -> None:
     from optim.backends import ProcessBackend
-    from optim.problem import ProblemSpec, Scaling
+    from optim.cost import paper_cost
+    from optim.problem import ProblemSpec
+    from optim.space import Scaling
 
     s = Scaling()
-    spec = ProblemSpec(duration=0.3, fault=(("kind", "die"), ("below", 0.5 * (s.xl[0] + s.xu[0]))))
+    spec = ProblemSpec(cost=paper_cost(duration=0.3), fault=(("kind", "die"), ("below", 0.5 * (s.xl[0] + s.xu[0]))))
     with ProcessBackend(spec, workers=1, timeout_s=30.0, retries=1) as b:
         rec, ok = b.map([s.xl, s.xu])
     assert rec["metrics"]["status"] == "crashed" and rec["attempts"] == 2
@@ -256,8 +259,8 @@ def test_results_pick_the_papers_optimum(reference: Path, tmp_path: Path) -> Non
     import shutil
 
     from neuromech.simulate import main as simulate_main
-    from optim.problem import Scaling
     from optim.results import HUMAN_NET_COT, write_results
+    from optim.space import Scaling
 
     run_dir = tmp_path / "run"
     shutil.copytree(reference, run_dir)
@@ -276,7 +279,8 @@ def test_results_pick_the_papers_optimum(reference: Path, tmp_path: Path) -> Non
                  "steps": 36, "speed": 1.25, "strides": 8, "cot": dict.fromkeys(
                      ("krishnaswamy2011", "umberger2003", "bhargava2004"), cot),
                  "r": dict.fromkeys(("ankle", "knee", "hip"), r), "r_mean": r}
-            store.add_evaluation(99, k, x, s.names, s.decode(x), {"F": [cot, 1 - r], "G": [0.0], "metrics": m})
+            store.add_evaluation(99, k, x, {"F": [cot, 1 - r], "G": [0.0], "metrics": m, "values": s.values(x),
+                                            "walker": True})
     finally:
         store.close()
     res = tmp_path / "results"
@@ -329,10 +333,12 @@ def test_seeded_start_with_sigma_perturbs_the_seed(tmp_path: Path) -> None:
     seed_file = tmp_path / "seed.json"
     seed_file.write_text(json.dumps({"APF_k": 250000.0, "hat_Kp": 2.5, "knee_ref": 0.5}))
     cfg = load_config(_config(tmp_path, start=["seed.json"], start_sigma=0.02, budget={"generations": 1}))
-    from optim.nsga import initial_sampling
+    from optim.algorithms import initial_population
+    from optim.nsga import stage_of
 
     problem = WalkingProblem(ProblemSpec(participant="WBDS01"))
-    X = initial_sampling(cfg, problem)
+    X = initial_population(stage_of(cfg), problem, [problem.encode_params({"APF_k": 250000.0, "hat_Kp": 2.5,
+                                                                             "knee_ref": 0.5})])
     x0 = problem.encode_params({"APF_k": 250000.0, "hat_Kp": 2.5, "knee_ref": 0.5})
     assert X.shape == (cfg.pop_size, problem.n_var)
     np.testing.assert_array_equal(X[0], x0)
@@ -359,10 +365,12 @@ def test_robustness_check_of_an_optimum(reference: Path) -> None:
 def test_dask_hung_task_timed_out_and_worker_restarted() -> None:
     distributed = pytest.importorskip("distributed")
     from optim.backends import DaskBackend
-    from optim.problem import ProblemSpec, Scaling
+    from optim.cost import paper_cost
+    from optim.problem import ProblemSpec
+    from optim.space import Scaling
 
     s = Scaling()
-    spec = ProblemSpec(duration=0.3, fault=(("kind", "hang"), ("below", 0.5 * (s.xl[0] + s.xu[0]))))
+    spec = ProblemSpec(cost=paper_cost(duration=0.3), fault=(("kind", "hang"), ("below", 0.5 * (s.xl[0] + s.xu[0]))))
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         with DaskBackend(spec, cluster.scheduler_address, timeout_s=8.0) as b:
@@ -429,13 +437,18 @@ def test_resume_continues_in_bounds_widened_since_the_run_started(tmp_path: Path
     store = Store(tmp_path / "run")
     try:
         rec = store.get("bounds_widened_2")
-        _, algorithm, _ = store.last_checkpoint()
+        history = store.get("bounds_history")
+        new_kf = [json.loads(r["params"])["KF_k"] for r in store.evaluations("generation = 2")]
     finally:
         store.close()
     lo = optimised_bounds()[0][OPTIMISED.index("KF_k")]
     assert rec["generation"] == 1 and rec["bounds"]["KF_k"][0] == pytest.approx(10 * lo)
     assert rec["bounds"]["KF_k"][2] == pytest.approx(lo)
-    assert algorithm.problem.xl[OPTIMISED.index("KF_k")] == pytest.approx(np.log10(lo))
+    assert [h["generation"] for h in history] == [0, 1] and history[1]["lower"][OPTIMISED.index("KF_k")] == lo
+    assert min(new_kf) >= lo
+    # a third session replays both: the widening is applied again at generation 1
+    path = _config(tmp_path, budget={"generations": 3})
+    assert run(load_config(path), resume=True, out=open(os.devnull, "w")).generations == 3
 
 
 def test_resume_refuses_bounds_narrowed_since_the_run_started(tmp_path: Path, monkeypatch) -> None:

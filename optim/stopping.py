@@ -1,0 +1,161 @@
+"""When a search stops: a stage's budget as pymoo ``Termination`` criteria, checked after every
+generation, the first one met naming the reason.
+
+* **the paper's rule** (Section II-E): no new optimum for ``stall_generations`` generations
+  (:class:`Stall`) -- "new" meaning a feasible non-dominated design of the algorithm's optimum
+  (NSGA-II: of the population; CMA-ES: the best so far) that was not in the previous
+  generation's; while no design is feasible, a generation counts as new when the smallest
+  constraint violation of the population falls;
+* the generation and evaluation budgets (pymoo's ``MaximumGenerationTermination``,
+  ``MaximumFunctionCallTermination``);
+* the wall-time budget (:class:`TimeBudget`: the run's own clock, summed over its sessions, so a
+  resumed run counts the time it already spent, and not its replay);
+* a target (:class:`Target`: the best feasible value of the first objective at or below it).
+
+:class:`StopRules` holds them (in that order) and remembers which one fired; an algorithm that
+stops by itself (CMA-ES's own tolerances) forces it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pymoo.core.termination import Termination
+from pymoo.termination.max_eval import MaximumFunctionCallTermination
+from pymoo.termination.max_gen import MaximumGenerationTermination
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+from optim.store import x_hash
+
+
+@dataclass(frozen=True)
+class Budget:
+    """A stage's stop rules (module docstring); None: no such rule."""
+
+    stall_generations: int | None = 10
+    generations: int | None = 1000
+    evaluations: int | None = None
+    time_s: float | None = None
+    target: float | None = None
+
+
+def optimum_front(algorithm) -> tuple[list[str], float]:
+    """Hashes of the feasible non-dominated designs of ``algorithm.opt`` and the smallest
+    constraint violation of its population."""
+    opt, pop = algorithm.opt, algorithm.pop
+    hashes: list[str] = []
+    if opt is not None and len(opt):
+        feas = np.flatnonzero(opt.get("feas"))
+        if feas.size:
+            F, X = opt.get("F")[feas], opt.get("X")[feas]
+            nd = NonDominatedSorting().do(F, only_non_dominated_front=True) if F.shape[1] > 1 else \
+                np.flatnonzero(F[:, 0] == F[:, 0].min())
+            hashes = sorted(x_hash(X[k]) for k in nd)
+    G = pop.get("G") if pop is not None and len(pop) else None
+    cv = np.maximum(G, 0.0).sum(axis=1) if G is not None and G.size else np.zeros(len(pop) if pop is not None else 0)
+    return hashes, float(cv.min()) if len(cv) else math.inf
+
+
+class Stall(Termination):
+    """The paper's stop rule (module docstring); ``stall`` counts the generations without a new
+    optimum, ``front`` and ``best_cv`` are the last front and the smallest violation so far."""
+
+    def __init__(self, n_gen: int) -> None:
+        super().__init__()
+        self.n_gen = n_gen
+        self.generation = 0
+        self.stall = 0
+        self.front: list[str] = []
+        self.best_cv: float | None = None
+
+    def _update(self, algorithm) -> float:
+        front, best_cv = optimum_front(algorithm)
+        self.generation += 1
+        if self.generation == 1:
+            new = True
+        elif front:
+            new = bool(set(front) - set(self.front))
+        else:
+            new = self.best_cv is None or best_cv < self.best_cv
+        self.stall = 0 if new else self.stall + 1
+        self.front = front
+        self.best_cv = best_cv if self.best_cv is None else min(best_cv, self.best_cv)
+        return self.stall / self.n_gen
+
+
+class TimeBudget(Termination):
+    """Stop once ``clock()`` (s, the run's own elapsed time) reaches ``time_s``."""
+
+    def __init__(self, time_s: float, clock: Callable[[], float]) -> None:
+        super().__init__()
+        self.time_s, self.clock = time_s, clock
+
+    def _update(self, algorithm) -> float:
+        return self.clock() / self.time_s
+
+
+class Target(Termination):
+    """Stop once the best feasible value of the first objective is at or below ``target``."""
+
+    def __init__(self, target: float) -> None:
+        super().__init__()
+        self.target = target
+
+    def _update(self, algorithm) -> float:
+        opt = algorithm.opt
+        if opt is None or not len(opt) or not np.any(opt.get("feas")):
+            return 0.0
+        return 1.0 if float(opt.get("F")[opt.get("feas"), 0].min()) <= self.target else 0.0
+
+
+class StopRules(Termination):
+    """The stop rules of a :class:`Budget` (module docstring); ``reason`` says which fired."""
+
+    def __init__(self, budget: Budget, clock: Callable[[], float], n_obj: int) -> None:
+        super().__init__()
+        self.budget = budget
+        self.n_obj = n_obj
+        self.stall = Stall(budget.stall_generations) if budget.stall_generations else None
+        rules: list[tuple[Termination, Callable[[], str]]] = []
+        if self.stall is not None:
+            what = "new Pareto-optimal solution" if n_obj > 1 else "better design"
+            rules.append((self.stall, lambda: f"no {what} for {self.stall.stall} generations"))
+        if budget.generations is not None:
+            rules.append((MaximumGenerationTermination(budget.generations),
+                          lambda: f"generation budget ({budget.generations}) reached"))
+        if budget.evaluations is not None:
+            rules.append((MaximumFunctionCallTermination(budget.evaluations),
+                          lambda: f"evaluation budget ({budget.evaluations}) reached"))
+        if budget.time_s is not None:
+            rules.append((TimeBudget(budget.time_s, clock), lambda: f"time budget ({budget.time_s:g} s) reached"))
+        if budget.target is not None:
+            rules.append((Target(budget.target), lambda: f"target ({budget.target:g}) reached"))
+        self.rules = rules
+        self.reason: str | None = None
+
+    def _update(self, algorithm) -> float:
+        progress = [t.update(algorithm) for t, _ in self.rules]
+        fired = [why() for (t, why) in self.rules if t.has_terminated()]
+        self.reason = fired[0] if fired else None
+        return max(progress, default=0.0)
+
+    def stop_reason(self) -> str | None:
+        """Why the search stops now (None: it goes on)."""
+        if self.force_termination:
+            return self.reason or "the algorithm stopped by its own criteria (CMA-ES: tolerances reached)"
+        return self.reason if self.has_terminated() else None
+
+    def generations_left(self, generation: int, n_eval: int, pop_size: int) -> int | None:
+        """At most this many more generations before a count rule fires (None: no count rule)."""
+        b = self.budget
+        left = []
+        if self.stall is not None:
+            left.append(b.stall_generations - self.stall.stall)
+        if b.generations is not None:
+            left.append(b.generations - generation)
+        if b.evaluations is not None:
+            left.append(-(-(b.evaluations - n_eval) // max(pop_size, 1)))
+        return max(min(left), 0) if left else None
