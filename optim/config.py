@@ -41,19 +41,14 @@ import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from neuromech.checks import CONFIG_LIMITS
+from neuromech.inputs import NOMINAL
 from optim.backends import BACKENDS
+from optim.stopping import Budget
 
 
 class ConfigError(ValueError):
     """A run configuration that cannot be used; the message names the field."""
-
-
-@dataclass(frozen=True)
-class Budget:
-    stall_generations: int = 10
-    generations: int | None = 1000
-    evaluations: int | None = None
-    time_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -90,14 +85,16 @@ TOP_KEYS = ("participant", "out", "seed", "duration", "dt", "pop_size", "backend
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s")
 
 
-def _int(name: str, v, lo: int, hi: int | None = None) -> int:
+def int_field(name: str, v, lo: int, hi: int | None = None) -> int:
+    """``v`` as an int in ``[lo, hi]``, else ConfigError naming ``name``."""
     if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
         rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
         raise ConfigError(f"{name} = {v!r}: must be an integer {rng}")
     return v
 
 
-def _float(name: str, v, lo: float, hi: float, lo_open: bool = False) -> float:
+def number_field(name: str, v, lo: float, hi: float, lo_open: bool = False) -> float:
+    """``v`` as a finite float in ``[lo, hi]`` (``(lo, hi]``), else ConfigError naming ``name``."""
     ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and \
         (v > lo if lo_open else v >= lo) and v <= hi
     if not ok:
@@ -107,7 +104,8 @@ def _float(name: str, v, lo: float, hi: float, lo_open: bool = False) -> float:
     return float(v)
 
 
-def _path(name: str, v, base: Path, must_exist: bool) -> Path:
+def path_field(name: str, v, base: Path, must_exist: bool) -> Path:
+    """``v`` as a path relative to ``base`` (a file that exists, with ``must_exist``)."""
     if not isinstance(v, str) or not v:
         raise ConfigError(f"{name} = {v!r}: must be a file path (string)")
     p = Path(v)
@@ -117,47 +115,41 @@ def _path(name: str, v, base: Path, must_exist: bool) -> Path:
     return p
 
 
-def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) -> RunConfig:
-    """A :class:`RunConfig` from a parsed TOML document (paths relative to ``base``)."""
-    unknown = sorted(set(doc) - set(TOP_KEYS))
-    if unknown:
-        raise ConfigError(f"unknown field(s) {unknown}; allowed fields: {list(TOP_KEYS)}")
-    if "out" not in doc:
-        raise ConfigError("out: missing (the run folder, a path)")
-    kw: dict = {"out": _path("out", doc["out"], base, False), "source": source}
-    if "participant" in doc:
-        v = doc["participant"]
-        if isinstance(v, int) and not isinstance(v, bool):
-            v = str(v)
-        if not isinstance(v, str) or not v:
-            raise ConfigError(f"participant = {v!r}: must be a shipped name (e.g. 'WBDS01'), a number, a "
-                              "participant TOML file or 'nominal'")
-        if v != "nominal":
-            from eom.participant import participant_file, shipped_participants
+def participant_field(v, base: Path) -> str | None:
+    """A participant: a shipped name or number, a participant TOML (relative to ``base``; made
+    absolute) or ``"nominal"`` (None); ConfigError naming ``participant`` otherwise."""
+    if isinstance(v, int) and not isinstance(v, bool):
+        v = str(v)
+    if not isinstance(v, str) or not v:
+        raise ConfigError(f"participant = {v!r}: must be a shipped name (e.g. 'WBDS01'), a number, a "
+                          "participant TOML file or 'nominal'")
+    if v == NOMINAL:
+        return None
+    from eom.participant import participant_file, shipped_participants
 
-            if v.endswith(".toml"):
-                v = str(_path("participant", v, base, True))
-            else:
-                try:
-                    participant_file(v)
-                except (ValueError, FileNotFoundError):
-                    raise ConfigError(f"participant = {v!r}: not a shipped participant; allowed: "
-                                      f"{shipped_participants()}, a participant TOML file or 'nominal'") from None
-            kw["participant"] = v
-    if "seed" in doc:
-        kw["seed"] = _int("seed", doc["seed"], 0, 2**63 - 1)
-    if "duration" in doc:
-        kw["duration"] = _float("duration", doc["duration"], 0.0, 3600.0, lo_open=True)
-    if "dt" in doc:
-        kw["dt"] = _float("dt", doc["dt"], 1e-5, 5e-3)
-    if "pop_size" in doc:
-        kw["pop_size"] = _int("pop_size", doc["pop_size"], 2, 100000)
+    if v.endswith(".toml"):
+        return str(path_field("participant", v, base, True))
+    try:
+        participant_file(v)
+    except (ValueError, FileNotFoundError):
+        raise ConfigError(f"participant = {v!r}: not a shipped participant; allowed: "
+                          f"{shipped_participants()}, a participant TOML file or 'nominal'") from None
+    return v
+
+
+#: the fields of where evaluations run (:class:`optim.search.BackendConfig`)
+BACKEND_KEYS = ("backend", "workers", "scheduler", "timeout_s", "retries")
+
+
+def backend_fields(doc: dict) -> dict:
+    """The checked :data:`BACKEND_KEYS` fields of ``doc``."""
+    kw: dict = {}
     if "backend" in doc:
         if doc["backend"] not in BACKENDS:
             raise ConfigError(f"backend = {doc['backend']!r}: allowed values {list(BACKENDS)}")
         kw["backend"] = doc["backend"]
     if "workers" in doc:
-        kw["workers"] = _int("workers", doc["workers"], 1, 4096)
+        kw["workers"] = int_field("workers", doc["workers"], 1, 4096)
     if "scheduler" in doc:
         v = doc["scheduler"]
         if not isinstance(v, str) or "://" not in v:
@@ -167,46 +159,71 @@ def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) 
         raise ConfigError("scheduler: missing; backend 'dask' needs a scheduler address such as "
                           "'tcp://127.0.0.1:8786'")
     if "timeout_s" in doc:
-        kw["timeout_s"] = _float("timeout_s", doc["timeout_s"], 0.0, 86400.0, lo_open=True)
+        kw["timeout_s"] = number_field("timeout_s", doc["timeout_s"], 0.0, 86400.0, lo_open=True)
     if "retries" in doc:
-        kw["retries"] = _int("retries", doc["retries"], 0, 100)
+        kw["retries"] = int_field("retries", doc["retries"], 0, 100)
+    return kw
+
+
+def budget_field(b, allowed: tuple[str, ...], where: str = "budget") -> Budget:
+    """A :class:`optim.stopping.Budget` from its table ``b`` (fields ``allowed``)."""
+    if not isinstance(b, dict):
+        raise ConfigError(f"{where} = {b!r}: must be a table with fields {list(allowed)}")
+    unknown = sorted(set(b) - set(allowed))
+    if unknown:
+        raise ConfigError(f"unknown field(s) {[where + '.' + u for u in unknown]}; allowed fields in [{where}]: "
+                          f"{list(allowed)}")
+    bk: dict = {}
+    for name in ("stall_generations", "generations", "evaluations"):
+        if name in b:
+            bk[name] = int_field(f"{where}.{name}", b[name], 1)
+    if "time_s" in b:
+        bk["time_s"] = number_field(f"{where}.time_s", b["time_s"], 0.0, 1e9, lo_open=True)
+    if "target" in b:
+        bk["target"] = number_field(f"{where}.target", b["target"], -math.inf, math.inf)
+    return Budget(**bk)
+
+
+def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) -> RunConfig:
+    """A :class:`RunConfig` from a parsed TOML document (paths relative to ``base``)."""
+    unknown = sorted(set(doc) - set(TOP_KEYS))
+    if unknown:
+        raise ConfigError(f"unknown field(s) {unknown}; allowed fields: {list(TOP_KEYS)}")
+    if "out" not in doc:
+        raise ConfigError("out: missing (the run folder, a path)")
+    kw: dict = {"out": path_field("out", doc["out"], base, False), "source": source}
+    if "participant" in doc:
+        kw["participant"] = participant_field(doc["participant"], base)
+    if "seed" in doc:
+        kw["seed"] = int_field("seed", doc["seed"], 0, 2**63 - 1)
+    if "duration" in doc:
+        kw["duration"] = number_field("duration", doc["duration"], 0.0, 3600.0, lo_open=True)
+    if "dt" in doc:
+        kw["dt"] = number_field("dt", doc["dt"], *CONFIG_LIMITS["dt"])
+    if "pop_size" in doc:
+        kw["pop_size"] = int_field("pop_size", doc["pop_size"], 2, 100000)
+    kw.update(backend_fields(doc))
     if "params" in doc:
-        kw["params"] = _path("params", doc["params"], base, True)
+        kw["params"] = path_field("params", doc["params"], base, True)
     if "start" in doc:
         v = doc["start"]
         if v == "random":
             kw["start"] = ()
         elif isinstance(v, list) and v and all(isinstance(s, str) for s in v):
-            kw["start"] = tuple(_path("start", s, base, True) for s in v)
+            kw["start"] = tuple(path_field("start", s, base, True) for s in v)
         else:
             raise ConfigError(f"start = {v!r}: allowed values 'random' or a non-empty list of parameter JSON files")
     if "start_sigma" in doc:
-        kw["start_sigma"] = _float("start_sigma", doc["start_sigma"], 0.0, 1.0)
+        kw["start_sigma"] = number_field("start_sigma", doc["start_sigma"], 0.0, 1.0)
         if kw["start_sigma"] > 0 and not kw.get("start"):
             raise ConfigError("start_sigma > 0: allowed only with start = a list of parameter JSON files to perturb")
     if "eval_delay_s" in doc:
-        kw["eval_delay_s"] = _float("eval_delay_s", doc["eval_delay_s"], 0.0, 60.0)
+        kw["eval_delay_s"] = number_field("eval_delay_s", doc["eval_delay_s"], 0.0, 60.0)
     for name in ("mechanism_max", "shape_weight"):
         if name in doc:
-            kw[name] = _float(name, doc[name], 0.0, math.inf)
+            kw[name] = number_field(name, doc[name], 0.0, math.inf)
     if "budget" in doc:
-        b = doc["budget"]
-        if not isinstance(b, dict):
-            raise ConfigError(f"budget = {b!r}: must be a table with fields {list(BUDGET_KEYS)}")
-        unknown = sorted(set(b) - set(BUDGET_KEYS))
-        if unknown:
-            raise ConfigError(f"unknown field(s) {['budget.' + u for u in unknown]}; allowed fields in [budget]: "
-                              f"{list(BUDGET_KEYS)}")
-        bk = {}
-        if "stall_generations" in b:
-            bk["stall_generations"] = _int("budget.stall_generations", b["stall_generations"], 1)
-        if "generations" in b:
-            bk["generations"] = _int("budget.generations", b["generations"], 1)
-        if "evaluations" in b:
-            bk["evaluations"] = _int("budget.evaluations", b["evaluations"], 1)
-        if "time_s" in b:
-            bk["time_s"] = _float("budget.time_s", b["time_s"], 0.0, 1e9, lo_open=True)
-        kw["budget"] = Budget(**bk)
+        kw["budget"] = budget_field(doc["budget"], BUDGET_KEYS)
     if kw.get("start") and len(kw["start"]) > kw.get("pop_size", RunConfig.pop_size):
         raise ConfigError(f"start: {len(kw['start'])} files for pop_size = {kw.get('pop_size', RunConfig.pop_size)}; "
                           "at most pop_size allowed")

@@ -1,0 +1,292 @@
+"""A fit's scenario (TOML, as SCONE's scenario files): the participant, the start, where the
+evaluations run, and the stages, run in order, each an algorithm with its objectives,
+constraints, trials, budget and seed (:class:`optim.algorithms.Stage`).  The first stage starts
+from the scenario's start; every later one from the best design of the one before.
+
+Example (every key but ``participant`` -- which ``python -m optim.fit --participant`` may give
+instead -- and the stages' ``name``, ``algorithm`` and ``objectives`` optional; relative paths are
+relative to the file)::
+
+    participant = "my.toml"       # a participant TOML, a shipped name ("WBDS01", "p01") or "nominal"
+    start = "closest"             # the closest shipped walker scaled to the body; "nominal"; or a
+                                  # parameter JSON file
+    params = "fixed.json"         # optional {name: value} of non-optimised parameters
+    backend = "processes"         # "serial" | "processes" | "dask" (scheduler = "tcp://...")
+    workers = 2
+    timeout_s = 120.0
+
+    [[stage]]
+    name = "walk"                 # its folder in the fit's output folder
+    algorithm = "cma"             # "cma" (CMA-ES) | "nsga2" (NSGA-II)
+    seed = 1
+    pop_size = 16
+    sigma = 0.04                  # cma: initial step, unit coordinates
+    duration = 20.0               # s, of every trial without its own
+    band = [1.2, 1.35]            # m/s, the speed band the terms and the walker test use
+    stride_s = "none"             # the shape penalty's stride range [lo, hi] (s), or "none"
+    trials = [{speed = 1.25}, {speed = 1.4}, {speed = 1.3, dt = 0.00025}, {duration = 40.0}]
+    perturb = {sigma = 0.01, n = 2, weight = 0.5}   # optional robustness to the parameters
+    [[stage.objectives]]          # one objective: named, weighted terms (optim/terms.py)
+    walk = {band = 5.0, cot = 0.1, one_minus_r = 2.0, mechanism = 1.0, shape = 1.0}
+    walk_cap = 2.9
+    fall = {short = 2.0, fall_band = 1.0, one_minus_r_all = 0.5}
+    fall_base = 3.0
+    [stage.budget]                # the first rule met stops the stage (optim/stopping.py)
+    evaluations = 3000
+    target = 0.4
+    time_s = 1200.0
+
+    [[stage]]
+    name = "nsga"
+    algorithm = "nsga2"
+    pop_size = 100
+    start_sigma = 0.03            # nsga2: the first generation perturbs the start by this SD
+    objectives = ["eq12", "eq14"] # bare term names: weight 1
+    constraints = ["staged_band"]
+    mechanism_max = 0.2
+    shape_weight = 1.0
+    [stage.budget]
+    stall_generations = 10
+    generations = 30
+
+Other stage keys: ``dt`` (s, the step of a trial without its own), ``mechanism_weights`` and
+``shape_weights`` (tables overriding the penalties' part weights by name). A bad file raises
+:class:`ScenarioError` naming the field and what is allowed.  :func:`default_scenario` is the
+scenario ``python -m optim.fit`` runs without ``--scenario``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from optim.algorithms import ALGORITHMS, Stage
+from optim.config import (
+    BACKEND_KEYS,
+    ConfigError,
+    backend_fields,
+    budget_field,
+    int_field,
+    number_field,
+    participant_field,
+    path_field,
+)
+from optim.cost import Cost, Objective, Perturbation, paper_cost, walk_search_cost
+from optim.evaluate import Trial
+from optim.search import BackendConfig
+from optim.stopping import Budget
+
+
+class ScenarioError(ConfigError):
+    """A scenario that cannot be used; the message names the field."""
+
+
+TOP_KEYS = ("participant", "start", "params", "stage", *BACKEND_KEYS)
+STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "duration", "dt", "band", "stride_s",
+              "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight", "mechanism_weights",
+              "shape_weights", "budget")
+BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target")
+TRIAL_KEYS = ("body", "speed", "dt", "duration")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A fit (module docstring).  ``participant``: a shipped name, a participant TOML path, or
+    None for the nominal body; ``start``: ``"closest"``, ``"nominal"`` or a parameter JSON path;
+    ``params``: a JSON of fixed non-optimised values or None."""
+
+    participant: str | None
+    stages: tuple[Stage, ...]
+    start: str = "closest"
+    params: str | None = None
+    backends: BackendConfig = field(default_factory=BackendConfig)
+
+    def as_json(self) -> dict:
+        """What a resumed fit must match (the stages' budgets and the backends may change)."""
+        return {"participant": self.participant, "start": self.start, "params": self.params,
+                "stages": [{"name": s.name, **s.as_json(), "cost": s.cost.as_json()} for s in self.stages]}
+
+
+def default_scenario(participant: str | None, workers: int | None = None, backend: str = "processes") -> Scenario:
+    """The fit :mod:`optim.fit` runs without a scenario file: from the closest shipped walker
+    scaled to the body, (1) ``walk``: CMA-ES on the walk search's cost with the mechanism and
+    stance-shape penalties, the worst of initial speeds 1.25 and 1.4 m/s, the half step (0.25
+    ms) and a 40-s walk, until the cost reaches 0.4 (3,000 evaluations, 20 minutes at most); then
+    (2) ``nsga``: the paper's NSGA-II (eq. 12, eq. 14, the staged speed band with the mechanism
+    limit 0.2) from that walker and perturbations of it, population 100, the paper's stall rule
+    (10 generations), 30 generations or 10 minutes at most."""
+    walk = walk_search_cost(speeds=(1.25, 1.4), robust_dt=2.5e-4, stride_s=None, extra_trials=(Trial(duration=40.0),),
+                            weights={"mechanism": 1.0, "shape": 1.0, "one_minus_r": 2.0, "cot": 0.1})
+    stages = (Stage(name="walk", algorithm="cma", cost=walk, seed=1, pop_size=16, sigma=0.04,
+                    budget=Budget(stall_generations=None, generations=None, evaluations=3000, time_s=1200.0,
+                                  target=0.4)),
+              Stage(name="nsga", algorithm="nsga2", cost=paper_cost(mechanism_max=0.2, shape_weight=1.0), seed=1,
+                    pop_size=100, start_sigma=0.03,
+                    budget=Budget(stall_generations=10, generations=30, time_s=600.0)))
+    return Scenario(participant=participant, stages=stages, backends=BackendConfig(backend=backend, workers=workers))
+
+
+def _objectives(v, where: str) -> tuple[Objective, ...]:
+    if not isinstance(v, list):
+        raise ScenarioError(f"{where} = {v!r}: must be a list of term names or objective tables")
+    out = []
+    for j, o in enumerate(v):
+        try:
+            out.append(Objective.of(o))
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(f"{where}[{j}]: {exc}") from None
+    return tuple(out)
+
+
+def _trials(v, base: Path, where: str) -> tuple[Trial, ...]:
+    if not isinstance(v, list) or not v or not all(isinstance(t, dict) for t in v):
+        raise ScenarioError(f"{where} = {v!r}: must be a non-empty list of tables with fields {list(TRIAL_KEYS)}")
+    out = []
+    for j, t in enumerate(v):
+        w = f"{where}[{j}]"
+        unknown = sorted(set(t) - set(TRIAL_KEYS))
+        if unknown:
+            raise ScenarioError(f"unknown field(s) {unknown} in {w}; allowed: {list(TRIAL_KEYS)}")
+        kw: dict = {}
+        if "body" in t:
+            kw["body"] = participant_field(t["body"], base) or "nominal"
+        if "speed" in t:
+            kw["speed"] = number_field(f"{w}.speed", t["speed"], 0.5, 2.5)
+        if "dt" in t:
+            from neuromech.checks import CONFIG_LIMITS
+
+            kw["dt"] = number_field(f"{w}.dt", t["dt"], *CONFIG_LIMITS["dt"])
+        if "duration" in t:
+            kw["duration"] = number_field(f"{w}.duration", t["duration"], 0.0, 3600.0, lo_open=True)
+        out.append(Trial(**kw))
+    return tuple(out)
+
+
+def _weights(v, where: str, allowed: dict) -> tuple[tuple[str, float], ...]:
+    if not isinstance(v, dict) or set(v) - set(allowed):
+        raise ScenarioError(f"{where} = {v!r}: must be a table of weights by name, names in {sorted(allowed)}")
+    return tuple((k, number_field(f"{where}.{k}", w, 0.0, math.inf)) for k, w in v.items())
+
+
+def parse_stage(d: dict, base: Path, i: int) -> Stage:
+    """One ``[[stage]]`` table (module docstring)."""
+    from neuromech.mechanisms import MECHANISM_WEIGHTS, SHAPE_WEIGHTS
+
+    where = f"stage[{i}]"
+    if not isinstance(d, dict):
+        raise ScenarioError(f"{where}: must be a table")
+    unknown = sorted(set(d) - set(STAGE_KEYS))
+    if unknown:
+        raise ScenarioError(f"unknown field(s) {unknown} in {where}; allowed: {list(STAGE_KEYS)}")
+    for key in ("name", "algorithm", "objectives"):
+        if key not in d:
+            raise ScenarioError(f"{where}.{key}: missing")
+    name = d["name"]
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-]{1,40}", name):
+        raise ScenarioError(f"{where}.name = {name!r}: must be 1-40 letters, digits, '_' or '-' (a folder name)")
+    if d["algorithm"] not in ALGORITHMS:
+        raise ScenarioError(f"{where}.algorithm = {d['algorithm']!r}: allowed values {list(ALGORITHMS)}")
+    ckw: dict = {"objectives": _objectives(d["objectives"], f"{where}.objectives")}
+    if "constraints" in d:
+        ckw["constraints"] = _objectives(d["constraints"], f"{where}.constraints")
+    if "trials" in d:
+        ckw["trials"] = _trials(d["trials"], base, f"{where}.trials")
+    if "dt" in d:  # the step of every trial without its own
+        from neuromech.checks import CONFIG_LIMITS
+
+        dt = number_field(f"{where}.dt", d["dt"], *CONFIG_LIMITS["dt"])
+        raw = d.get("trials") or [{}]
+        ckw["trials"] = tuple(t if "dt" in r else replace(t, dt=dt) for t, r in zip(ckw.get("trials", (Trial(),)), raw))
+    if "duration" in d:
+        ckw["duration"] = number_field(f"{where}.duration", d["duration"], 0.0, 3600.0, lo_open=True)
+    if "band" in d:
+        b = d["band"]
+        if not (isinstance(b, list) and len(b) == 2):
+            raise ScenarioError(f"{where}.band = {b!r}: must be [lower, upper] in m/s")
+        lo, hi = (number_field(f"{where}.band", v, 0.0, 5.0) for v in b)
+        if not lo < hi:
+            raise ScenarioError(f"{where}.band = {b!r}: the lower end must be below the upper")
+        ckw["band"] = (lo, hi)
+    if "stride_s" in d:
+        v = d["stride_s"]
+        if v == "none":
+            ckw["stride_s"] = None
+        elif isinstance(v, list) and len(v) == 2:
+            ckw["stride_s"] = tuple(number_field(f"{where}.stride_s", x, 0.1, 5.0) for x in v)
+        else:
+            raise ScenarioError(f"{where}.stride_s = {v!r}: must be [lower, upper] in s or 'none'")
+    if "perturb" in d:
+        p = d["perturb"]
+        if not isinstance(p, dict) or set(p) != {"sigma", "n", "weight"}:
+            raise ScenarioError(f"{where}.perturb = {p!r}: must be a table with sigma, n and weight")
+        ckw["perturb"] = Perturbation(sigma=number_field(f"{where}.perturb.sigma", p["sigma"], 0.0, 1.0, lo_open=True),
+                                      n=int_field(f"{where}.perturb.n", p["n"], 1, 1000),
+                                      weight=number_field(f"{where}.perturb.weight", p["weight"], 0.0, math.inf))
+    if "mechanism_max" in d:
+        ckw["mechanism_max"] = number_field(f"{where}.mechanism_max", d["mechanism_max"], 0.0, math.inf)
+    if "shape_weight" in d:
+        ckw["shape_weight"] = number_field(f"{where}.shape_weight", d["shape_weight"], 0.0, math.inf)
+    if "mechanism_weights" in d:
+        ckw["mechanism_weights"] = _weights(d["mechanism_weights"], f"{where}.mechanism_weights", MECHANISM_WEIGHTS)
+    if "shape_weights" in d:
+        ckw["shape_weights"] = _weights(d["shape_weights"], f"{where}.shape_weights", SHAPE_WEIGHTS)
+    kw: dict = {"name": name, "algorithm": d["algorithm"], "cost": Cost(**ckw)}
+    if "seed" in d:
+        kw["seed"] = int_field(f"{where}.seed", d["seed"], 0, 2**63 - 1)
+    if "pop_size" in d:
+        kw["pop_size"] = int_field(f"{where}.pop_size", d["pop_size"], 2, 100000)
+    if "sigma" in d:
+        kw["sigma"] = number_field(f"{where}.sigma", d["sigma"], 0.0, 1.0, lo_open=True)
+    if "start_sigma" in d:
+        kw["start_sigma"] = number_field(f"{where}.start_sigma", d["start_sigma"], 0.0, 1.0)
+    if "budget" in d:
+        kw["budget"] = budget_field(d["budget"], BUDGET_KEYS, f"{where}.budget")
+    if kw["algorithm"] == "cma" and len(kw["cost"].objectives) != 1:
+        raise ScenarioError(f"{where}.objectives: CMA-ES minimises one objective, got {len(kw['cost'].objectives)}")
+    if kw["algorithm"] == "cma" and kw["cost"].constraints:
+        raise ScenarioError(f"{where}.constraints: CMA-ES takes none (put the terms in its objective)")
+    return Stage(**kw)
+
+
+def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = None,
+                   override: bool = False) -> Scenario:
+    """A :class:`Scenario` from a parsed TOML document (paths relative to ``base``); with
+    ``override``, ``participant`` (already checked) replaces the document's."""
+    unknown = sorted(set(doc) - set(TOP_KEYS))
+    if unknown:
+        raise ScenarioError(f"unknown field(s) {unknown}; allowed fields: {list(TOP_KEYS)}")
+    if not override:
+        if "participant" not in doc:
+            raise ScenarioError("participant: missing (a participant TOML, a shipped name or 'nominal')")
+        participant = participant_field(doc["participant"], base)
+    start = doc.get("start", "closest")
+    if start not in ("closest", "nominal"):
+        start = str(path_field("start", start, base, True))
+    params = None if "params" not in doc else str(path_field("params", doc["params"], base, True))
+    stages = doc.get("stage")
+    if not isinstance(stages, list) or not stages:
+        raise ScenarioError("stage: missing (one or more [[stage]] tables)")
+    parsed = tuple(parse_stage(d, base, i) for i, d in enumerate(stages))
+    names = [s.name for s in parsed]
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"stage names must differ, got {names}")
+    return Scenario(participant=participant, stages=parsed, start=start, params=params,
+                    backends=BackendConfig(**backend_fields(doc)))
+
+
+def load_scenario(path: str | Path, participant: str | None = None, override: bool = False) -> Scenario:
+    """Read and check a scenario TOML file (``participant``, ``override``: :func:`parse_scenario`)."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
+    try:
+        return parse_scenario(doc, path.parent, participant, override)
+    except ConfigError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
