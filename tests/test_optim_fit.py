@@ -1,0 +1,189 @@
+"""python -m optim.fit end to end on a tiny scenario (0.5-s trials, population 4): the files it
+writes, one progress line per generation, a kill in the middle of a stage and the same command
+resuming it, optimum.json walking with neuromech.simulate; bad bodies refused by name before
+any search; the scenario format (the documented example parses; bad fields are named)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from optim.fit import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY = """
+participant = "me.toml"
+backend = "serial"
+
+[[stage]]
+name = "walk"
+algorithm = "cma"
+pop_size = 4
+sigma = 0.02
+duration = 0.5
+band = [0.8, 1.5]
+trials = [{speed = 1.25}, {speed = 1.3, dt = 0.00025}]
+[[stage.objectives]]
+walk = {band = 5.0, cot = 0.1}
+fall = {short = 2.0, fall_band = 1.0, one_minus_r_all = 0.5}
+fall_base = 3.0
+[stage.budget]
+generations = GENERATIONS
+
+[[stage]]
+name = "nsga"
+algorithm = "nsga2"
+pop_size = 4
+start_sigma = 0.03
+duration = 0.5
+band = [0.8, 1.5]
+objectives = ["eq12", "eq14"]
+constraints = ["staged_band"]
+[stage.budget]
+generations = 2
+"""
+
+#: WBDS01's body under another name: a user's file whose closest shipped walker is WBDS01's
+ME = """[participant]
+name = "me"
+sex = "male"
+body_mass_kg = 74.3
+height_m = 1.725
+table = "deleva_male"
+"""
+
+
+def _folder(tmp_path: Path, generations: int = 12) -> Path:
+    (tmp_path / "me.toml").write_text(ME)
+    (tmp_path / "fit.toml").write_text(TINY.replace("GENERATIONS", str(generations)))
+    return tmp_path
+
+
+def test_fit_writes_its_files_resumes_after_a_kill_and_its_optimum_walks(tmp_path: Path, capsys) -> None:
+    folder = _folder(tmp_path)
+    out = folder / "out"
+    store = out / "walk" / "store.sqlite"
+    proc = subprocess.Popen([sys.executable, "-m", "optim.fit", "--scenario", str(folder / "fit.toml"), "--out",
+                             str(out)], cwd=str(ROOT), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    killed_at = None
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 180 and proc.poll() is None:
+            if store.exists():
+                try:
+                    db = sqlite3.connect(f"file:{store}?mode=ro", uri=True, timeout=1)
+                    ck = db.execute("SELECT MAX(generation) FROM checkpoints").fetchone()[0]
+                    db.close()
+                except sqlite3.OperationalError:
+                    ck = None
+                if ck is not None and 2 <= ck <= 8:
+                    os.kill(proc.pid, signal.SIGKILL)
+                    proc.wait(timeout=30)
+                    killed_at = ck
+                    break
+            time.sleep(0.005)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    printed = proc.stdout.read().decode()
+    assert killed_at is not None, proc.stderr.read().decode()[-2000:]
+    assert sum(ln.startswith("gen ") for ln in printed.splitlines()) >= killed_at - 1
+    assert {p.name for p in out.iterdir()} >= {"scenario.json", "start.json", "walk"}
+    assert not (out / "walk" / "done").exists()
+
+    assert main(["--scenario", str(folder / "fit.toml"), "--out", str(out)]) in (0, 1)
+    printed = capsys.readouterr().out
+    assert "resume: replaying" in printed
+    assert sum(ln.startswith("gen ") for ln in printed.splitlines()) == 12 - killed_at + 2
+    files = {p.name for p in out.iterdir()}
+    assert {"scenario.json", "start.json", "fit.json", "optimum.json", "walk", "nsga"} <= files
+    for stage in ("walk", "nsga"):
+        assert {"store.sqlite", "best.json", "summary.json", "done"} <= {p.name for p in (out / stage).iterdir()}
+    db = sqlite3.connect(str(store))
+    sessions = json.loads(db.execute("SELECT value FROM run WHERE key = 'sessions'").fetchone()[0])
+    n = db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
+    db.close()
+    assert sessions == 2 and n == 1 + 11 * 4
+    info = json.loads((out / "fit.json").read_text())
+    assert [s["name"] for s in info["stages"]] == ["walk", "nsga"] and info["stages"][0]["generations"] == 12
+    assert "WBDS01" in json.loads((out / "start.json").read_text())["source"]
+    assert set(info["check"]) == {"20s", "20s_dt_0.25ms", "40s", "walks"}
+
+    from neuromech.simulate import main as simulate
+    assert simulate(["--participant", str(folder / "me.toml"), "--params", str(out / "optimum.json"), "--duration",
+                     "0.5", "--out", str(tmp_path / "sim")]) in (None, 0)
+    assert json.loads((tmp_path / "sim" / "summary.json").read_text())["status"] == "completed"
+
+    # the same folder with another scenario is refused; the finished fit runs again without a search
+    (folder / "fit.toml").write_text(TINY.replace("GENERATIONS", "12").replace("sigma = 0.02", "sigma = 0.03"))
+    assert main(["--scenario", str(folder / "fit.toml"), "--out", str(out)]) == 2
+    assert "another scenario" in capsys.readouterr().err
+
+
+BAD_BODIES = {
+    "3 m tall": ("body_mass_kg = 80.0\nheight_m = 3.0\n", "height_m"),
+    "500 kg": ("body_mass_kg = 500.0\nheight_m = 1.8\n", "body_mass_kg"),
+    "no height": ("body_mass_kg = 80.0\n", "height_m"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_BODIES))
+def test_a_bad_body_is_refused_by_name_before_any_search(case: str, tmp_path: Path, capsys) -> None:
+    body, field = BAD_BODIES[case]
+    (tmp_path / "bad.toml").write_text(f'[participant]\nname = "x"\n{body}')
+    assert main(["--participant", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert field in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_unknown_participant_and_missing_participant_are_usage_errors(tmp_path: Path, capsys) -> None:
+    assert main(["--participant", "WBDS99", "--out", str(tmp_path / "o")]) == 2
+    assert "WBDS99" in capsys.readouterr().err
+    assert main(["--out", str(tmp_path / "o")]) == 2
+    assert "--participant" in capsys.readouterr().err
+
+
+def test_the_documented_scenario_example_parses_into_its_stages(tmp_path: Path) -> None:
+    import optim.scenario as sc
+
+    text = sc.__doc__.split("relative to the file)::\n", 1)[1].split("\nOther stage keys", 1)[0]
+    example = "\n".join(line[4:] for line in text.splitlines())
+    (tmp_path / "my.toml").write_text(ME)
+    (tmp_path / "fixed.json").write_text('{"ankle_Kd": 0.7}')
+    (tmp_path / "fit.toml").write_text(example)
+    s = sc.load_scenario(tmp_path / "fit.toml")
+    assert [st.name for st in s.stages] == ["walk", "nsga"] and s.start == "closest"
+    walk, nsga = s.stages
+    assert walk.algorithm == "cma" and len(walk.cost.trials) == 4 and walk.cost.perturb.n == 2
+    assert dict(walk.cost.objectives[0].walk)["one_minus_r"] == 2.0 and walk.budget.target == 0.4
+    assert nsga.cost.mechanism_max == 0.2 and [dict(o.walk) for o in nsga.cost.objectives] == [{"eq12": 1.0},
+                                                                                               {"eq14": 1.0}]
+    assert s.backends.workers == 2
+
+
+@pytest.mark.parametrize("change, field", [
+    (("algorithm = \"cma\"", "algorithm = \"de\""), "stage[0].algorithm"),
+    (("pop_size = 4", "pop_size = 1"), "stage[0].pop_size"),
+    (("walk = {band = 5.0", "walk = {bandd = 5.0"), "bandd"),
+    (("generations = GENERATIONS", "generation = 3"), "stage[0].budget.generation"),
+    (("trials = [{speed = 1.25}", "trials = [{speed = 9.0}"), "stage[0].trials[0].speed"),
+    (('name = "nsga"', 'name = "walk"'), "stage names"),
+    (('objectives = ["eq12", "eq14"]', 'objectives = ["eq12", "cot_of_nothing"]'), "cot_of_nothing"),
+])
+def test_a_bad_scenario_field_is_refused_by_name(change: tuple[str, str], field: str, tmp_path: Path, capsys) -> None:
+    folder = _folder(tmp_path)
+    (folder / "fit.toml").write_text(TINY.replace(*change).replace("GENERATIONS", "2"))
+    assert main(["--scenario", str(folder / "fit.toml"), "--out", str(tmp_path / "out")]) == 2
+    assert field in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
