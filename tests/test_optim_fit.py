@@ -187,3 +187,16 @@ def test_a_bad_scenario_field_is_refused_by_name(change: tuple[str, str], field:
     assert main(["--scenario", str(folder / "fit.toml"), "--out", str(tmp_path / "out")]) == 2
     assert field in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_fit_participants_recipe_is_one_scenario_per_participant(capsys) -> None:
+    from studies.fit_participants import main as recipe
+    from studies.fit_participants import scenario
+
+    sc = scenario("WBDS04")
+    assert sc.participant == "WBDS04" and sc.start == "nominal" and [s.name for s in sc.stages] == ["walk", "nsga"]
+    walk, nsga = sc.stages
+    assert walk.budget.evaluations == 1500 and walk.budget.target == 0.4 and len(walk.cost.trials) == 3
+    assert nsga.cost.mechanism_max == 0.2 and nsga.budget.generations == 80 and nsga.start_sigma == 0.03
+    assert recipe(["--participants", "WBDS99"]) == 2
+    assert "WBDS99" in capsys.readouterr().err

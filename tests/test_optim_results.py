@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from optim.objectives import SPEED_BAND
-from studies.fit_participants import PARTICIPANTS
+from studies.common import PARTICIPANTS
 
 ROOT = Path(__file__).resolve().parent.parent
 PUBLISHED = [ROOT / "results" / name for name in PARTICIPANTS]

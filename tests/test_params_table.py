@@ -34,11 +34,11 @@ def test_shipped_walkers_sit_inside_their_bounds_except_where_a_reason_is_record
     import json
 
     from neuromech.params import TUNED
-    from studies.walk_search import to_unit
+    from optim.space import Scaling
 
     root = Path(__file__).parent.parent
     walkers = {"nominal": TUNED, "p01": json.loads((root / "results" / "p01" / "walker.json").read_text())}
     for who, values in walkers.items():
-        u = to_unit(np.array([values[n] for n in OPTIMISED]))
+        u = Scaling().encode(np.array([values[n] for n in OPTIMISED]))
         near = {n for n, ui in zip(OPTIMISED, u) if min(ui, 1.0 - ui) < 0.03}
         assert near <= set(AT_BOUND_WITH_REASON), (who, sorted(near - set(AT_BOUND_WITH_REASON)))

@@ -1,4 +1,4 @@
-"""studies.bound_check: which bound parameters bind, which are flat."""
+"""optim.bound_check: which bound parameters bind, which are flat; perturbation counts."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from neuromech.params import OPTIMISED, TUNED
-from studies.bound_check import main, near_bounds, side, verdict
+from optim.bound_check import main, near_bounds, side, verdict
 
 
 def test_near_bounds_finds_both_ends_with_their_inward_direction() -> None:
@@ -37,7 +37,7 @@ def _run(tmp_path: Path, values: dict, *options: str) -> dict:
 
 
 def test_cli_reports_each_bound_parameter_of_a_set(tmp_path: Path) -> None:
-    table = _run(tmp_path, {**TUNED, "KF_k": 0.0})  # KF_k clipped to its lower bound by to_unit: u = 0
+    table = _run(tmp_path, {**TUNED, "KF_k": 0.0})  # KF_k clipped to its lower bound by the encoding: u = 0
     names = [r["name"] for r in table["rows"]]
     assert "KF_k" in names and "APF_F_thr" in names
     row = table["rows"][names.index("KF_k")]
@@ -64,3 +64,10 @@ def test_cli_counts_falls_of_random_perturbations(tmp_path: Path) -> None:
     rnd = _run(tmp_path, TUNED, "--random", "3", "--sigma", "0.01")["random"]
     assert rnd["n"] == 3 and len(rnd["costs"]) == 3 and 0 <= rnd["fell"] <= 3
     assert rnd["fell"] == sum(c >= 3.0 for c in rnd["costs"])
+
+
+def test_a_negative_perturbation_option_is_refused_by_name(tmp_path: Path, capsys) -> None:
+    src = tmp_path / "set.json"
+    src.write_text(json.dumps(TUNED))
+    assert main(["--values", str(src), "--perturb", "-0.1"]) == 2
+    assert "--perturb" in capsys.readouterr().err
