@@ -25,6 +25,7 @@ import os
 import sys
 from pathlib import Path
 
+from neuromech.checks import CONFIG_LIMITS
 from neuromech.inputs import load_body, load_params
 from neuromech.runner import (
     FALL_HIP_FRACTION,
@@ -111,7 +112,7 @@ def _check_out(text: str) -> Path:
 def _check_inputs(args):
     """Everything the run needs, from the parsed arguments; UsageError names what is wrong."""
     duration = _cli_number("--duration", args.duration, 0.0, MAX_DURATION, True, "s")
-    dt = _cli_number("--dt", args.dt, 1e-5, 5e-3, False, "s")
+    dt = _cli_number("--dt", args.dt, *CONFIG_LIMITS["dt"], False, "s")
     try:
         every = int(args.record_every)
     except ValueError:

@@ -38,8 +38,10 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TypeVar
 
 from neuromech.checks import CONFIG_LIMITS
 from neuromech.inputs import NOMINAL
@@ -49,6 +51,9 @@ from optim.stopping import Budget
 
 class ConfigError(ValueError):
     """A run configuration that cannot be used; the message names the field."""
+
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -169,10 +174,7 @@ def budget_field(b, allowed: tuple[str, ...], where: str = "budget") -> Budget:
     """A :class:`optim.stopping.Budget` from its table ``b`` (fields ``allowed``)."""
     if not isinstance(b, dict):
         raise ConfigError(f"{where} = {b!r}: must be a table with fields {list(allowed)}")
-    unknown = sorted(set(b) - set(allowed))
-    if unknown:
-        raise ConfigError(f"unknown field(s) {[where + '.' + u for u in unknown]}; allowed fields in [{where}]: "
-                          f"{list(allowed)}")
+    check_fields(b, allowed, where)
     bk: dict = {}
     for name in ("stall_generations", "generations", "evaluations"):
         if name in b:
@@ -186,9 +188,7 @@ def budget_field(b, allowed: tuple[str, ...], where: str = "budget") -> Budget:
 
 def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) -> RunConfig:
     """A :class:`RunConfig` from a parsed TOML document (paths relative to ``base``)."""
-    unknown = sorted(set(doc) - set(TOP_KEYS))
-    if unknown:
-        raise ConfigError(f"unknown field(s) {unknown}; allowed fields: {list(TOP_KEYS)}")
+    check_fields(doc, TOP_KEYS)
     if "out" not in doc:
         raise ConfigError("out: missing (the run folder, a path)")
     kw: dict = {"out": path_field("out", doc["out"], base, False), "source": source}
@@ -230,16 +230,32 @@ def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) 
     return RunConfig(**kw)
 
 
-def load_config(path: str | Path) -> RunConfig:
-    """Read and validate a run configuration TOML file."""
+def check_fields(d: dict, allowed: tuple[str, ...], where: str = "") -> None:
+    """ConfigError naming the fields of table ``d`` (``where``: its name) that are not ``allowed``."""
+    unknown = sorted(set(d) - set(allowed))
+    if unknown:
+        named = [f"{where}.{u}" for u in unknown] if where else unknown
+        raise ConfigError(f"unknown field(s) {named}; allowed fields{f' in [{where}]' if where else ''}: "
+                          f"{list(allowed)}")
+
+
+def load_toml(path: str | Path, what: str, parse: Callable[[dict, Path], T], error: type[ConfigError] = ConfigError
+              ) -> T:
+    """``parse(document, folder)`` of a TOML file; ``error`` prefixed with the file for a missing
+    or invalid file or a field ``parse`` refuses."""
     path = Path(path)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such configuration file") from None
+        raise error(f"{path}: no such {what} file") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+        raise error(f"{path}: invalid TOML: {exc}") from None
     try:
-        return parse_config(doc, path.parent, path)
+        return parse(doc, path.parent)
     except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        raise error(f"{path}: {exc}") from None
+
+
+def load_config(path: str | Path) -> RunConfig:
+    """Read and validate a run configuration TOML file."""
+    return load_toml(path, "configuration", lambda doc, base: parse_config(doc, base, Path(path)))

@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -69,7 +68,9 @@ from optim.config import (
     ConfigError,
     backend_fields,
     budget_field,
+    check_fields,
     int_field,
+    load_toml,
     number_field,
     participant_field,
     path_field,
@@ -147,9 +148,7 @@ def _trials(v, base: Path, where: str) -> tuple[Trial, ...]:
     out = []
     for j, t in enumerate(v):
         w = f"{where}[{j}]"
-        unknown = sorted(set(t) - set(TRIAL_KEYS))
-        if unknown:
-            raise ScenarioError(f"unknown field(s) {unknown} in {w}; allowed: {list(TRIAL_KEYS)}")
+        check_fields(t, TRIAL_KEYS, w)
         kw: dict = {}
         if "body" in t:
             kw["body"] = participant_field(t["body"], base) or "nominal"
@@ -178,9 +177,7 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
     where = f"stage[{i}]"
     if not isinstance(d, dict):
         raise ScenarioError(f"{where}: must be a table")
-    unknown = sorted(set(d) - set(STAGE_KEYS))
-    if unknown:
-        raise ScenarioError(f"unknown field(s) {unknown} in {where}; allowed: {list(STAGE_KEYS)}")
+    check_fields(d, STAGE_KEYS, where)
     for key in ("name", "algorithm", "objectives"):
         if key not in d:
             raise ScenarioError(f"{where}.{key}: missing")
@@ -255,9 +252,7 @@ def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = 
                    override: bool = False) -> Scenario:
     """A :class:`Scenario` from a parsed TOML document (paths relative to ``base``); with
     ``override``, ``participant`` (already checked) replaces the document's."""
-    unknown = sorted(set(doc) - set(TOP_KEYS))
-    if unknown:
-        raise ScenarioError(f"unknown field(s) {unknown}; allowed fields: {list(TOP_KEYS)}")
+    check_fields(doc, TOP_KEYS)
     if not override:
         if "participant" not in doc:
             raise ScenarioError("participant: missing (a participant TOML, a shipped name or 'nominal')")
@@ -279,14 +274,5 @@ def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = 
 
 def load_scenario(path: str | Path, participant: str | None = None, override: bool = False) -> Scenario:
     """Read and check a scenario TOML file (``participant``, ``override``: :func:`parse_scenario`)."""
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
-    try:
-        return parse_scenario(doc, path.parent, participant, override)
-    except ConfigError as exc:
-        raise ScenarioError(f"{path}: {exc}") from None
+    return load_toml(path, "scenario", lambda doc, base: parse_scenario(doc, base, participant, override),
+                     ScenarioError)

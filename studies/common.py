@@ -44,14 +44,14 @@ NA = "n/a"
 
 def body_vector(name: str) -> np.ndarray:
     """Body parameters of a participant: a shipped name (``"WBDS01"``), a participant TOML, or
-    ``"nominal"`` (the 80 kg nominal body, as the optimiser's configuration allows)."""
+    ``"nominal"`` (the 80 kg nominal body), as ``--participant`` reads them
+    (:func:`neuromech.inputs.load_body`)."""
     from eom.params import nominal_body_params
     from eom.participant import body_params
-    from neuromech.inputs import load_participant
+    from neuromech.inputs import load_body
 
-    if name == "nominal":
-        return nominal_body_params()
-    return body_params(load_participant(name))
+    body = load_body(name)
+    return nominal_body_params() if body is None else body_params(body)
 
 
 @dataclass

@@ -6,17 +6,14 @@ any search; the scenario format (the documented example parses; bad fields are n
 from __future__ import annotations
 
 import json
-import os
-import signal
 import sqlite3
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from optim.fit import main
+from tests._kill import kill_when
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -72,29 +69,13 @@ def test_fit_writes_its_files_resumes_after_a_kill_and_its_optimum_walks(tmp_pat
     folder = _folder(tmp_path)
     out = folder / "out"
     store = out / "walk" / "store.sqlite"
-    proc = subprocess.Popen([sys.executable, "-m", "optim.fit", "--scenario", str(folder / "fit.toml"), "--out",
-                             str(out)], cwd=str(ROOT), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    killed_at = None
-    try:
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 180 and proc.poll() is None:
-            if store.exists():
-                try:
-                    db = sqlite3.connect(f"file:{store}?mode=ro", uri=True, timeout=1)
-                    ck = db.execute("SELECT MAX(generation) FROM checkpoints").fetchone()[0]
-                    db.close()
-                except sqlite3.OperationalError:
-                    ck = None
-                if ck is not None and 2 <= ck <= 8:
-                    os.kill(proc.pid, signal.SIGKILL)
-                    proc.wait(timeout=30)
-                    killed_at = ck
-                    break
-            time.sleep(0.005)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+
+    def checkpointed(db):
+        ck = db.execute("SELECT MAX(generation) FROM checkpoints").fetchone()[0]
+        return ck if ck is not None and 2 <= ck <= 8 else None
+
+    proc, killed_at = kill_when([sys.executable, "-m", "optim.fit", "--scenario", str(folder / "fit.toml"), "--out",
+                                 str(out)], ROOT, store, checkpointed)
     printed = proc.stdout.read().decode()
     assert killed_at is not None, proc.stderr.read().decode()[-2000:]
     assert sum(ln.startswith("gen ") for ln in printed.splitlines()) >= killed_at - 1

@@ -7,9 +7,7 @@ import json
 import os
 import signal
 import sqlite3
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +17,7 @@ from optim.config import ConfigError, load_config, parse_config
 from optim.nsga import main, run
 from optim.search import final_population
 from optim.store import Store
+from tests._kill import kill_when
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = {"participant": "WBDS01", "seed": 7, "duration": 0.5, "pop_size": 6, "backend": "serial"}
@@ -106,30 +105,14 @@ def test_dask_local_cluster_equals_serial(reference: Path, tmp_path: Path) -> No
 def test_kill9_mid_generation_then_resume_equals_uninterrupted(reference: Path, tmp_path: Path) -> None:
     path = _config(tmp_path, eval_delay_s=0.05)
     db_file = tmp_path / "run" / "store.sqlite"
-    proc = subprocess.Popen([sys.executable, "-m", "optim.nsga", "--config", str(path)], cwd=str(ROOT),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    partial = None
-    try:
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 120 and proc.poll() is None:
-            if db_file.exists():
-                try:
-                    db = sqlite3.connect(f"file:{db_file}?mode=ro", uri=True, timeout=1)
-                    ck = db.execute("SELECT MAX(generation) FROM checkpoints").fetchone()[0]
-                    n2 = db.execute("SELECT COUNT(*) FROM evaluations WHERE generation = 2").fetchone()[0]
-                    db.close()
-                except sqlite3.OperationalError:
-                    ck, n2 = None, 0
-                if ck == 1 and 1 <= n2 <= 4:
-                    os.kill(proc.pid, signal.SIGKILL)
-                    proc.wait(timeout=30)
-                    partial = n2
-                    break
-            time.sleep(0.005)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+
+    def in_generation_2(db):
+        ck = db.execute("SELECT MAX(generation) FROM checkpoints").fetchone()[0]
+        n2 = db.execute("SELECT COUNT(*) FROM evaluations WHERE generation = 2").fetchone()[0]
+        return n2 if ck == 1 and 1 <= n2 <= 4 else None
+
+    proc, partial = kill_when([sys.executable, "-m", "optim.nsga", "--config", str(path)], ROOT, db_file,
+                              in_generation_2, timeout_s=120)
     assert partial is not None, f"did not catch generation 2 in flight: {proc.stderr.read().decode()[-2000:]}"
     assert proc.returncode == -signal.SIGKILL
     # the store survived: intact, the checkpoint of generation 1, the partial generation 2

@@ -122,19 +122,19 @@ def test_resume_refuses_bounds_changed_under_a_cma_stage(tmp_path: Path, monkeyp
 
 
 def test_a_store_with_pickled_checkpoints_is_refused_for_a_resume(tmp_path: Path) -> None:
-    folder = tmp_path / "old"
-    folder.mkdir()
-    db = sqlite3.connect(str(folder / "store.sqlite"))
-    db.execute("CREATE TABLE checkpoints (generation INTEGER PRIMARY KEY, algorithm BLOB NOT NULL, rng_state TEXT, "
-               "state TEXT, created REAL)")
-    db.commit()
-    db.close()
-    store = Store(folder)
-    try:
-        assert store.legacy_checkpoints
+    store = Store(tmp_path / "old")
+    try:  # the checkpoints table as it was: a pickled algorithm per generation
+        store.db.execute("DROP TABLE checkpoints")
+        store.db.execute("CREATE TABLE checkpoints (generation INTEGER PRIMARY KEY, algorithm BLOB NOT NULL, "
+                         "rng_state TEXT, state TEXT, created REAL)")
         store.db.execute("INSERT INTO evaluations (generation, idx, x_hash, x, params, status) "
                          "VALUES (1, 0, 'h', x'00', '{}', 'fell')")
     finally:
         store.close()
+    store = Store(tmp_path / "old")
+    try:
+        assert store.legacy_checkpoints
+    finally:
+        store.close()
     with pytest.raises(SearchError, match="pickled"):
-        _run(folder, 2, resume=True)
+        _run(tmp_path / "old", 2, resume=True)

@@ -9,8 +9,9 @@ import pytest
 
 from eom.params import BODY_PARAMS, as_dict
 from eom.participant import body_params, load_participant, participant_file, shipped_participants
+from studies.common import PARTICIPANTS
 
-WBDS = ["WBDS01", "WBDS04", "WBDS05", "WBDS06", "WBDS11", "WBDS18", "WBDS19", "WBDS20", "WBDS22"]
+WBDS = list(PARTICIPANTS)  # the study's nine (studies/common.py), checked against the data below
 
 
 def _rows() -> dict[str, dict[str, str]]:
