@@ -178,6 +178,16 @@ def _weights(defaults: dict[str, float], weights: Mapping[str, float] | None) ->
     return {**defaults, **(weights or {})}
 
 
+def _mean_over_legs(res: SimResult, t_from: float, leg_penalty) -> float:
+    """``leg_penalty(part, leg)`` of the part of ``res`` from ``t_from`` on, averaged over the two
+    legs; 2 where it cannot be measured (raises)."""
+    h = after(res, t_from)
+    try:
+        return float(np.mean([leg_penalty(h, leg) for leg in ("r", "l")]))
+    except Exception:
+        return 2.0
+
+
 def mechanism_penalty(res: SimResult, t_from: float, weights: Mapping[str, float] | None = None) -> float:
     """0 when the paper's gait cycle is there (after ``t_from``, both legs): every stride runs
     the Fig. 2 machines once (penalty: fraction of strides that do not), soleus force
@@ -189,28 +199,23 @@ def mechanism_penalty(res: SimResult, t_from: float, weights: Mapping[str, float
     legs; 2 where it cannot be measured.  ``weights``: other weights of these parts by name
     (:data:`MECHANISM_WEIGHTS`, whose values the numbers above are)."""
     w = _weights(MECHANISM_WEIGHTS, weights)
-    h = after(res, t_from)
-    pen = []
-    try:
-        for leg in ("r", "l"):
-            n = len(heel_strikes(h, leg)) - 1
-            if n < 2:
-                return 2.0
-            sp = spurious_strides(h, leg)
-            p = w["spurious"] * (max(sp.values()) / n)
-            sol = soleus_feedback(h, leg)
-            p += w["early_force"] * max(0.0, sol["force_mean_before_30pct"] - 0.05)
-            p += (w["length_feedback"] * max(0.0, sol["length_fb_mean"] - 0.05)
-                  + w["force_share"] * max(0.0, 0.5 - sol["force_fb_share"]))
-            p += 0.0 if push_off(h, leg)["plantarflexion_rad"] >= 0.1 else w["push_off"]
-            lig = ligament_engagement(h, leg)
-            first = lig["first_pct"]
-            cap = w["ligament_max"]
-            p += cap if first is None else min(cap, w["ligament_pct"] * max(0.0, 30.0 - first, first - 65.0))
-            pen.append(p)
-    except Exception:
-        return 2.0
-    return float(np.mean(pen))
+
+    def leg_penalty(h: SimResult, leg: str) -> float:
+        n = len(heel_strikes(h, leg)) - 1
+        if n < 2:
+            raise ValueError("fewer than two complete strides")
+        sp = spurious_strides(h, leg)
+        p = w["spurious"] * (max(sp.values()) / n)
+        sol = soleus_feedback(h, leg)
+        p += w["early_force"] * max(0.0, sol["force_mean_before_30pct"] - 0.05)
+        p += (w["length_feedback"] * max(0.0, sol["length_fb_mean"] - 0.05)
+              + w["force_share"] * max(0.0, 0.5 - sol["force_fb_share"]))
+        p += 0.0 if push_off(h, leg)["plantarflexion_rad"] >= 0.1 else w["push_off"]
+        first = ligament_engagement(h, leg)["first_pct"]
+        cap = w["ligament_max"]
+        return p + (cap if first is None else min(cap, w["ligament_pct"] * max(0.0, 30.0 - first, first - 65.0)))
+
+    return _mean_over_legs(res, t_from, leg_penalty)
 
 
 def shape_penalty(res: SimResult, t_from: float, stride_s: tuple[float, float] | None = (1.0, 1.25),
@@ -227,22 +232,19 @@ def shape_penalty(res: SimResult, t_from: float, stride_s: tuple[float, float] |
     where it cannot be measured.  ``weights``: other weights of these parts by name
     (:data:`SHAPE_WEIGHTS`, whose values the numbers above are)."""
     w = _weights(SHAPE_WEIGHTS, weights)
-    h = after(res, t_from)
-    pen = []
-    try:
-        for leg in ("r", "l"):
-            sol = soleus_feedback(h, leg)
-            p = w["soleus_peak"] * (max(0.0, 0.5 - sol["force_peak"]) + max(0.0, sol["force_peak"] - 0.9))
-            p += w["soleus_peak_pct"] * max(0.0, abs(sol["force_peak_pct"] - 50.0) - 10.0)
-            kn = stance_knee(h, leg)
-            p += (w["knee_flexion"] * max(0.0, 10.0 - kn["flexion_deg"])
-                  + w["ke_force"] * max(0.0, 1.0 - kn["ke_force_peak_N"] / 300.0))
-            p += w["hyperextension"] * max(0.0, -2.0 - kn["min_stance_deg"])
-            p += w["stance_fraction"] * max(0.0, abs(stance_fraction(h, leg) - 0.61) - 0.03)
-            if stride_s is not None:
-                stride = float(np.mean(np.diff(h.t[heel_strikes(h, leg)])))
-                p += w["stride"] * max(0.0, stride - stride_s[1], stride_s[0] - stride)
-            pen.append(p)
-    except Exception:
-        return 2.0
-    return float(np.mean(pen))
+
+    def leg_penalty(h: SimResult, leg: str) -> float:
+        sol = soleus_feedback(h, leg)
+        p = w["soleus_peak"] * (max(0.0, 0.5 - sol["force_peak"]) + max(0.0, sol["force_peak"] - 0.9))
+        p += w["soleus_peak_pct"] * max(0.0, abs(sol["force_peak_pct"] - 50.0) - 10.0)
+        kn = stance_knee(h, leg)
+        p += (w["knee_flexion"] * max(0.0, 10.0 - kn["flexion_deg"])
+              + w["ke_force"] * max(0.0, 1.0 - kn["ke_force_peak_N"] / 300.0))
+        p += w["hyperextension"] * max(0.0, -2.0 - kn["min_stance_deg"])
+        p += w["stance_fraction"] * max(0.0, abs(stance_fraction(h, leg) - 0.61) - 0.03)
+        if stride_s is not None:
+            stride = float(np.mean(np.diff(h.t[heel_strikes(h, leg)])))
+            p += w["stride"] * max(0.0, stride - stride_s[1], stride_s[0] - stride)
+        return p
+
+    return _mean_over_legs(res, t_from, leg_penalty)

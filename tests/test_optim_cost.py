@@ -143,3 +143,23 @@ def test_the_paper_cost_is_eq12_eq14_and_the_staged_band() -> None:
         F, G = objectives(m, mechanism_max=0.2)
         assert list(ev.F) == list(F) and list(ev.G) == list(G)
     assert not math.isinf(cost.duration)
+
+
+def test_the_penalties_part_weights_are_data_a_cost_may_override() -> None:
+    from neuromech import mechanisms as M
+    from neuromech.params import nominal_params, with_values
+    from neuromech.runner import simulate
+
+    # the nominal set with a lower soleus length threshold: it walks, length feedback beyond the paper's
+    res = simulate(with_values(nominal_params(), {"APF_l_thr": 0.5}), 12.0)
+    t_from = float(res.t[len(res.t) // 2])
+    for f, defaults in ((M.mechanism_penalty, M.MECHANISM_WEIGHTS), (M.shape_penalty, M.SHAPE_WEIGHTS)):
+        assert f(res, t_from, weights=dict(defaults)) == f(res, t_from) > 0
+        assert f(res, t_from, weights=dict.fromkeys(defaults, 0.0)) == 0.0
+        doubled = f(res, t_from, weights={k: 2 * v for k, v in defaults.items()})
+        assert doubled == pytest.approx(2 * f(res, t_from))
+        with pytest.raises(ValueError, match="no_such_part"):
+            f(res, t_from, weights={"no_such_part": 1.0})
+    run = Run(Trial(), metrics(), res)
+    cost = Cost(objectives=(Objective.of("mechanism"),), mechanism_weights=(("early_force", 0.0),))
+    assert terms.TERMS["mechanism"](run, cost) == run.penalty("mechanism", weights={"early_force": 0.0})
