@@ -176,7 +176,7 @@ def budget_field(b, allowed: tuple[str, ...], where: str = "budget") -> Budget:
         raise ConfigError(f"{where} = {b!r}: must be a table with fields {list(allowed)}")
     check_fields(b, allowed, where)
     bk: dict = {}
-    for name in ("stall_generations", "generations", "evaluations"):
+    for name in ("stall_generations", "generations", "evaluations", "walkers"):
         if name in b:
             bk[name] = int_field(f"{where}.{name}", b[name], 1)
     if "time_s" in b:

@@ -35,6 +35,7 @@ relative to the file)::
     evaluations = 3000
     target = 0.4
     time_s = 1200.0
+    # walkers = 1                 # also: stop once this many walkers are found
 
     [[stage]]
     name = "nsga"
@@ -89,7 +90,7 @@ TOP_KEYS = ("participant", "start", "params", "stage", *BACKEND_KEYS)
 STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "duration", "dt", "band", "stride_s",
               "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight", "mechanism_weights",
               "shape_weights", "budget")
-BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target")
+BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
 TRIAL_KEYS = ("body", "speed", "dt", "duration")
 
 

@@ -66,8 +66,9 @@ class StoreRunner:
     generation), and stores each new one as it arrives.  While ``replaying``, a design missing
     from the store is an error (the replay does not reproduce the run)."""
 
-    def __init__(self, backend: Backend, store: Store, session: int) -> None:
+    def __init__(self, backend: Backend, store: Store, session: int, walkers: _WalkerCount | None = None) -> None:
         self.backend, self.store, self.session = backend, store, session
+        self.walkers = walkers
         self.cache: dict = store.cached()
         self.generation = 0
         self.replaying = False
@@ -98,6 +99,8 @@ class StoreRunner:
             recs[todo[j]] = rec
         self.map_s = time.perf_counter() - t0
         self.last = recs  # type: ignore[assignment]
+        if self.walkers is not None:
+            self.walkers.n += sum(is_walker(r) for r in recs)
         return [{"F": r["F"], **({"G": r["G"]} if len(r["G"]) else {})} for r in recs]  # type: ignore[index]
 
 
@@ -253,10 +256,11 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
         x_starts = [cube.encode(_start_values(problem, s)) for s in starts]
         algorithm = make_algorithm(stage, problem, x_starts)
         clock = _Clock({r["generation"]: r["elapsed_s"] for r in store.generations()})
-        rules = StopRules(stage.budget, clock, problem.n_obj)
+        found = _WalkerCount()
+        rules = StopRules(stage.budget, clock, problem.n_obj, found)
         algorithm.setup(problem, termination=rules, seed=stage.seed, verbose=False)
         with backends.make(spec) as backend:
-            runner = StoreRunner(backend, store, session)
+            runner = StoreRunner(backend, store, session, found)
             problem.elementwise_runner = runner
             loop = _Loop(stage, algorithm, problem, runner, store, rules, clock, out)
             stop = loop.run(replay_to, ck[1] if ck else None,
@@ -289,6 +293,21 @@ def _start_values(problem: WalkingProblem, values: dict[str, float]) -> np.ndarr
         if k in PARAM_INDEX:
             p[PARAM_INDEX[k]] = v
     return p[context(problem.spec).index]
+
+
+def is_walker(rec: dict) -> bool:
+    """An evaluation record of a walker: every trial completed inside the band, feasible."""
+    return bool(rec.get("walker")) and all(v <= 0 for v in rec["G"])
+
+
+class _WalkerCount:
+    """The walkers evaluated so far (replayed ones included)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+
+    def __call__(self) -> int:
+        return self.n
 
 
 class _Clock:
@@ -366,7 +385,7 @@ class _Loop:
         runner, g = self.runner, self.generation
         recs = runner.last
         walkers = sum(all(t["status"] == "completed" for t in r.get("trials") or [r["metrics"]]) for r in recs)
-        in_band = sum(bool(r.get("walker")) and all(v <= 0 for v in r["G"]) for r in recs)
+        in_band = sum(is_walker(r) for r in recs)
         n_walkers, best_cot, best_r = walker_stats(self.store)
         st = self.rules.stall
         t_eval = runner.map_s - runner.store_s  # the backend's time (store writes happen inside map)

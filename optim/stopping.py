@@ -10,7 +10,9 @@ generation, the first one met naming the reason.
   ``MaximumFunctionCallTermination``);
 * the wall-time budget (:class:`TimeBudget`: the run's own clock, summed over its sessions, so a
   resumed run counts the time it already spent, and not its replay);
-* a target (:class:`Target`: the best feasible value of the first objective at or below it).
+* a target (:class:`Target`: the best feasible value of the first objective at or below it);
+* a number of walkers found (:class:`Walkers`: designs whose every trial completed inside the
+  cost's speed band, feasible).
 
 :class:`StopRules` holds them (in that order) and remembers which one fired; an algorithm that
 stops by itself (CMA-ES's own tolerances) forces it.
@@ -40,6 +42,7 @@ class Budget:
     evaluations: int | None = None
     time_s: float | None = None
     target: float | None = None
+    walkers: int | None = None
 
 
 def optimum_front(algorithm) -> tuple[list[str], float]:
@@ -111,10 +114,22 @@ class Target(Termination):
         return 1.0 if float(opt.get("F")[opt.get("feas"), 0].min()) <= self.target else 0.0
 
 
+class Walkers(Termination):
+    """Stop once ``count()`` (the walkers found so far) reaches ``n``."""
+
+    def __init__(self, n: int, count: Callable[[], int]) -> None:
+        super().__init__()
+        self.n, self.count = n, count
+
+    def _update(self, algorithm) -> float:
+        return self.count() / self.n
+
+
 class StopRules(Termination):
     """The stop rules of a :class:`Budget` (module docstring); ``reason`` says which fired."""
 
-    def __init__(self, budget: Budget, clock: Callable[[], float], n_obj: int) -> None:
+    def __init__(self, budget: Budget, clock: Callable[[], float], n_obj: int,
+                 walkers: Callable[[], int] = lambda: 0) -> None:
         super().__init__()
         self.budget = budget
         self.n_obj = n_obj
@@ -133,6 +148,8 @@ class StopRules(Termination):
             rules.append((TimeBudget(budget.time_s, clock), lambda: f"time budget ({budget.time_s:g} s) reached"))
         if budget.target is not None:
             rules.append((Target(budget.target), lambda: f"target ({budget.target:g}) reached"))
+        if budget.walkers is not None:
+            rules.append((Walkers(budget.walkers, walkers), lambda: f"{budget.walkers} walker(s) found"))
         self.rules = rules
         self.reason: str | None = None
 

@@ -138,3 +138,13 @@ def test_a_store_with_pickled_checkpoints_is_refused_for_a_resume(tmp_path: Path
         store.close()
     with pytest.raises(SearchError, match="pickled"):
         _run(tmp_path / "old", 2, resume=True)
+
+
+def test_a_stage_stops_once_the_walkers_asked_for_are_found(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    cost = replace(COST, band=(0.8, 1.5))  # the speeds of 0.5-s walks from a standing start
+    s = run_stage(Stage(name="walk", algorithm="cma", cost=cost, pop_size=4,
+                        budget=Budget(stall_generations=None, generations=50, walkers=1)),
+                  replace(SPEC, cost=cost), tmp_path / "run", SERIAL, starts=[TUNED], out=open(os.devnull, "w"))
+    assert s.stop == "1 walker(s) found" and s.first_walker["generation"] == s.generations
