@@ -34,6 +34,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from optim.backends import ProcessBackend, SerialBackend  # noqa: E402
+from optim.cost import paper_cost  # noqa: E402
 from optim.problem import ProblemSpec, context, evaluate_point  # noqa: E402
 
 
@@ -65,7 +66,8 @@ def overhead(spec: ProblemSpec, X) -> dict:
     from neuromech.walker import load_walker
 
     ctx = context(spec)
-    fns = load_walker(ctx.cfg, "auto")  # the memoised dict simulate() uses (same call signature)
+    cfg = spec.cost.trials[0].config()
+    fns = load_walker(cfg, "auto")  # the memoised dict simulate() uses (same call signature)
     chunk = fns["chunk"]
     spent = [0.0]
 
@@ -99,8 +101,8 @@ def overhead(spec: ProblemSpec, X) -> dict:
             rows.append((time.perf_counter() - t0, spent[0], in_start[0]))
         # a 20-s walk's compiled chunks: 40 chunk calls, timed on a real state
         p = ctx.params(X[0])
-        x0 = initial_state(p, ctx.cfg)
-        n_chunks = int(round(20.0 / (ctx.cfg.record_dt * ctx.cfg.n_record)))
+        x0 = initial_state(p, cfg)
+        n_chunks = int(round(20.0 / (cfg.record_dt * cfg.n_record)))
         walk = min(_timed(lambda: [chunk(x0, p) for _ in range(n_chunks)]) for _ in range(3))
     finally:
         fns["chunk"] = chunk
@@ -174,7 +176,7 @@ def main(argv=None) -> None:
                          "start until the first 20-s walk in the band, at most this many evaluations each")
     args = ap.parse_args(argv)
     load = os.getloadavg()[0]  # before we add our own
-    spec = ProblemSpec(participant=args.participant, duration=20.0)
+    spec = ProblemSpec(participant=args.participant, cost=paper_cost(duration=20.0))
     context(spec).warm_up()
     X = _batch(spec, args.n)
     o = overhead(spec, X)

@@ -35,7 +35,7 @@ every infeasible walker just outside the band, so a population of fallers throws
 first walkers it finds (``tests/test_optim_problem.py::test_walker_constraint_alone_drops_walkers``
 shows pymoo's survival doing exactly that).
 
-Optional mechanism constraint (``ProblemSpec.mechanism_max``, run configuration
+Optional mechanism constraint (``Cost.mechanism_max``, run configuration
 ``mechanism_max``; off by default, and then every value above is unchanged): with the paper's
 objectives alone the search drifts from the paper's force-feedback-driven soleus to a length/
 velocity-driven one.  With ``mechanism_max`` set, a completed walk whose mechanism measure
