@@ -198,7 +198,7 @@ def first_walker_of(summaries: list[dict]) -> dict | None:
 
 
 def _stage_facts(s: StageSummary) -> dict:
-    return {k: v for k, v in s.as_json().items() if k != "extra"}
+    return s.as_json()
 
 
 def _stage_best(stage, folder: Path) -> dict:

@@ -181,3 +181,15 @@ def test_the_fit_participants_recipe_is_one_scenario_per_participant(capsys) -> 
     assert nsga.cost.mechanism_max == 0.2 and nsga.budget.generations == 80 and nsga.start_sigma == 0.03
     assert recipe(["--participants", "WBDS99"]) == 2
     assert "WBDS99" in capsys.readouterr().err
+
+
+def test_the_readme_scenario_example_parses(tmp_path: Path) -> None:
+    text = (ROOT / "README.md").read_text().split("A scenario file (`--scenario fit.toml`", 1)[1]
+    block = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "my.toml").write_text(ME)
+    (tmp_path / "fit.toml").write_text(block)
+    from optim.scenario import load_scenario
+
+    s = load_scenario(tmp_path / "fit.toml")
+    assert [(st.name, st.algorithm) for st in s.stages] == [("walk", "cma"), ("nsga", "nsga2")]
+    assert s.stages[0].cost.trials[2].dt == 0.00025 and s.stages[1].budget.stall_generations == 10
