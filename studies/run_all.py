@@ -47,7 +47,7 @@ def status_table(study: Study) -> Table:
             Col("files", "result files present", aggregate=False), Col("sim_wall_s", "simulation wall time [s]", ".2f")]
     t = Table("status", f"Participants: committed results and their {study.duration:g} s re-simulation", cols,
               aggregate=False)
-    from optim.problem import SPEED_BAND
+    from optim.objectives import SPEED_BAND
     from studies.common import RESULT_FILES
 
     for e in study.entries():
