@@ -16,10 +16,11 @@ each from the best design of the one before, printing one progress line per gene
 ``DIR`` holds ``scenario.json`` (what the fit runs), ``start.json`` (the start and where it
 comes from), one folder per stage (its store, ``best.json``, and a ``done`` marker; the NSGA-II
 stage also ``results/``, as :func:`optim.results.write_results` writes them), ``optimum.json``
-(the walker: every non-body parameter, for ``neuromech.simulate --params``; written as soon as a
-stage finds a walker) and ``fit.json`` (the stages' summaries -- evaluations and minutes to the
-first walker -- and the final check of ``optimum.json``: 20 s as ``neuromech.simulate`` runs it,
-20 s at dt = 0.25 ms, and 40 s, each completed inside the speed band).  Running the same command
+(the walker: every non-body parameter, for ``neuromech.simulate --params``; written as soon as the
+first walker is found, then replaced by each stage's best walker -- an NSGA-II stage's only by its
+robustness-checked optimum) and ``fit.json`` (the stages' summaries -- evaluations and minutes to
+the first walker -- and the final check of ``optimum.json``: 20 s as ``neuromech.simulate`` runs
+it, 20 s at dt = 0.25 ms, and 40 s, each completed inside the speed band).  Running the same command
 again resumes: finished stages are skipped, an interrupted one continues from its store
 (:mod:`optim.search`), so a killed fit loses at most the evaluations in flight.
 
@@ -154,9 +155,13 @@ def fit(scenario: Scenario, out: str | Path, log=None, command: str | None = Non
             resume = (folder / "store.sqlite").exists()
             print(f"== {stage.name}: {stage.algorithm}, {stage.pop_size} per generation"
                   + (", resumed" if resume else ""), file=log, flush=True)
+            def first_walker(walker: dict[str, float]) -> None:  # a walker on disk as soon as there is one
+                if not opt_file.exists():
+                    _write_json(opt_file, optimum_values(scenario, walker))
+
             try:
                 s = run_stage(stage, spec, folder, scenario.backends, starts=[values], resume=resume, out=log,
-                              command=command)
+                              command=command, on_walker=first_walker)
             except SearchError as exc:
                 raise FitError(str(exc)) from None
             summary = _stage_facts(s)
@@ -203,19 +208,20 @@ def _stage_facts(s: StageSummary) -> dict:
 
 def _stage_best(stage, folder: Path) -> dict:
     """The stage's best design: the paper's optimum of an NSGA-II stage
-    (:func:`optim.results.write_results`, robustness-checked) when it has one, else the walker
-    with the lowest first objective (any design when there is no walker)."""
+    (:func:`optim.results.write_results`; a walker only when it keeps walking in the band at half
+    the step and for twice the duration) when it has one, else the walker with the lowest first
+    objective (any design when there is no walker)."""
     from optim.store import Store
 
     if stage.algorithm == "nsga2":
-        from optim.results import write_results
+        from neuromech.params import OPTIMISED
+        from optim.results import robust, write_results
 
         info = write_results(folder, folder / "results")
         if info.get("optimum"):
             opt = json.loads((folder / "results" / "optimum.json").read_text())
-            from neuromech.params import OPTIMISED
-
-            return {"values": {n: opt[n] for n in OPTIMISED}, "walker": True, "source": "results/optimum.json",
+            checked = robust(info["robustness"], stage.cost.band, stage.cost.mechanism_max)
+            return {"values": {n: opt[n] for n in OPTIMISED}, "walker": checked, "source": "results/optimum.json",
                     "row": info["optimum"]}
     store = Store(folder)
     try:

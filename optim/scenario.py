@@ -116,7 +116,7 @@ def default_scenario(participant: str | None, workers: int | None = None, backen
     """The fit :mod:`optim.fit` runs without a scenario file: from the closest shipped walker
     scaled to the body, (1) ``walk``: CMA-ES on the walk search's cost with the mechanism and
     stance-shape penalties, the worst of initial speeds 1.25 and 1.4 m/s, the half step (0.25
-    ms) and a 40-s walk, until the cost reaches 0.4 (3,000 evaluations, 20 minutes at most); then
+    ms) and a 40-s walk, until a walker costs 0.4 or less (3,000 evaluations, 20 minutes at most); then
     (2) ``nsga``: the paper's NSGA-II (eq. 12, eq. 14, the staged speed band with the mechanism
     limit 0.2) from that walker and perturbations of it, population 100, the paper's stall rule
     (10 generations), 30 generations or 10 minutes at most."""

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +36,7 @@ from optim.algorithms import Stage, make_algorithm
 from optim.backends import Backend, make_backend
 from optim.problem import ProblemSpec, WalkingProblem
 from optim.space import BoundsNarrowed, Scaling, reencode, widened_bounds
-from optim.stopping import StopRules
+from optim.stopping import StopRules, WalkerLog, is_walker
 from optim.store import Store, x_hash
 
 
@@ -66,7 +67,7 @@ class StoreRunner:
     generation), and stores each new one as it arrives.  While ``replaying``, a design missing
     from the store is an error (the replay does not reproduce the run)."""
 
-    def __init__(self, backend: Backend, store: Store, session: int, walkers: _WalkerCount | None = None) -> None:
+    def __init__(self, backend: Backend, store: Store, session: int, walkers: WalkerLog | None = None) -> None:
         self.backend, self.store, self.session = backend, store, session
         self.walkers = walkers
         self.cache: dict = store.cached()
@@ -75,6 +76,7 @@ class StoreRunner:
         self.last: list[dict] = []
         self.reused = 0
         self.map_s = self.store_s = 0.0
+        self.new_best = False
 
     def __call__(self, f, X) -> list[dict]:
         g = self.generation
@@ -99,8 +101,10 @@ class StoreRunner:
             recs[todo[j]] = rec
         self.map_s = time.perf_counter() - t0
         self.last = recs  # type: ignore[assignment]
+        self.new_best = False
         if self.walkers is not None:
-            self.walkers.n += sum(is_walker(r) for r in recs)
+            for r in recs:
+                self.new_best |= self.walkers.add(r)
         return [{"F": r["F"], **({"G": r["G"]} if len(r["G"]) else {})} for r in recs]  # type: ignore[index]
 
 
@@ -202,10 +206,13 @@ def _reencode_population(algorithm, old: Scaling, new: Scaling) -> None:
 
 def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: BackendConfig = BackendConfig(),
               starts: list[dict[str, float]] | None = None, resume: bool = False, out=None,
-              command: str | None = None, quiet_done: bool = False) -> StageSummary:
+              command: str | None = None, quiet_done: bool = False,
+              on_walker: Callable[[dict[str, float]], None] | None = None) -> StageSummary:
     """Run (or resume) ``stage`` on ``spec`` into ``folder`` (its store), started from the
     parameter sets ``starts`` (``{name: value}``; missing names: the base values); print a
-    progress line per generation to ``out`` (default stdout) and a final summary."""
+    progress line per generation to ``out`` (default stdout) and a final summary.
+    ``on_walker(values)`` is called after every generation that found a better walker (a design
+    whose every trial completed in the band, feasible; the lowest first objective so far)."""
     out = sys.stdout if out is None else out
     starts = [dict(s) for s in (starts or [])]
     store = Store(folder)
@@ -255,13 +262,13 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
         x_starts = [cube.encode(_start_values(problem, s)) for s in starts]
         algorithm = make_algorithm(stage, problem, x_starts)
         clock = _Clock({r["generation"]: r["elapsed_s"] for r in store.generations()})
-        found = _WalkerCount()
+        found = WalkerLog()
         rules = StopRules(stage.budget, clock, problem.n_obj, found)
         algorithm.setup(problem, termination=rules, seed=stage.seed, verbose=False)
         with backends.make(spec) as backend:
             runner = StoreRunner(backend, store, session, found)
             problem.elementwise_runner = runner
-            loop = _Loop(stage, algorithm, problem, runner, store, rules, clock, out)
+            loop = _Loop(stage, algorithm, problem, runner, store, rules, clock, out, on_walker)
             stop = loop.run(replay_to, ck[1] if ck else None,
                             {h["generation"]: Scaling.from_json(h) for h in history[1:]}, cube)
         walkers, best_cot, best_r = walker_stats(store)
@@ -294,21 +301,6 @@ def _start_values(problem: WalkingProblem, values: dict[str, float]) -> np.ndarr
     return p[context(problem.spec).index]
 
 
-def is_walker(rec: dict) -> bool:
-    """An evaluation record of a walker: every trial completed inside the band, feasible."""
-    return bool(rec.get("walker")) and all(v <= 0 for v in rec["G"])
-
-
-class _WalkerCount:
-    """The walkers evaluated so far (replayed ones included)."""
-
-    def __init__(self) -> None:
-        self.n = 0
-
-    def __call__(self) -> int:
-        return self.n
-
-
 class _Clock:
     """The run's elapsed time (s): the stored one while replaying, then this session's added."""
 
@@ -322,9 +314,11 @@ class _Clock:
 
 class _Loop:
     def __init__(self, stage, algorithm, problem, runner: StoreRunner, store: Store, rules: StopRules, clock: _Clock,
-                 out) -> None:
+                 out, on_walker=None) -> None:
         self.stage, self.algorithm, self.problem, self.runner = stage, algorithm, problem, runner
         self.store, self.rules, self.clock, self.out = store, rules, clock, out
+        self.on_walker = on_walker
+        self.better_walker = False
         self.generation = 0
         self.n_eval = 0
 
@@ -346,6 +340,7 @@ class _Loop:
             if pop is None or len(pop) == 0:
                 return "the algorithm proposed no more designs"
             algorithm.evaluator.eval(problem, pop, algorithm=algorithm)
+            self.better_walker |= runner.new_best
             elapsed0 = clock.elapsed
             clock.elapsed = clock.stored.get(g, elapsed0) if replaying else elapsed0 + time.perf_counter() - t0
             algorithm.advance(infills=pop)
@@ -356,6 +351,9 @@ class _Loop:
             else:
                 clock.elapsed = elapsed0 + time.perf_counter() - t0
                 self._checkpoint(pop, t0)
+            if self.better_walker and not replaying and self.on_walker is not None:
+                self.on_walker(dict(runner.walkers.best_values))
+                self.better_walker = False
             if g in widen_at:
                 _reencode_population(algorithm, cube, widen_at[g])
                 cube = widen_at[g]

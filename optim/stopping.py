@@ -10,9 +10,9 @@ generation, the first one met naming the reason.
   ``MaximumFunctionCallTermination``);
 * the wall-time budget (:class:`TimeBudget`: the run's own clock, summed over its sessions, so a
   resumed run counts the time it already spent, and not its replay);
-* a target (:class:`Target`: the best feasible value of the first objective at or below it);
-* a number of walkers found (:class:`Walkers`: designs whose every trial completed inside the
-  cost's speed band, feasible).
+* a target (:class:`Target`: a walker -- a design whose every trial completed inside the cost's
+  speed band, feasible -- whose first objective is at or below it);
+* a number of walkers found (:class:`Walkers`).
 
 :class:`StopRules` holds them (in that order) and remembers which one fired; an algorithm that
 stops by itself (CMA-ES's own tolerances) forces it.
@@ -43,6 +43,12 @@ class Budget:
     time_s: float | None = None
     target: float | None = None
     walkers: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("stall_generations", "generations", "evaluations", "walkers"):
+            v = getattr(self, name)
+            if v is not None and v < 1:
+                raise ValueError(f"budget {name} = {v}: must be at least 1 (or None: no such rule)")
 
 
 def optimum_front(algorithm) -> tuple[list[str], float]:
@@ -101,17 +107,42 @@ class TimeBudget(Termination):
 
 
 class Target(Termination):
-    """Stop once the best feasible value of the first objective is at or below ``target``."""
+    """Stop once ``best()`` (the lowest first objective of the walkers found so far, None before
+    any) is at or below ``target``."""
 
-    def __init__(self, target: float) -> None:
+    def __init__(self, target: float, best: Callable[[], float | None]) -> None:
         super().__init__()
-        self.target = target
+        self.target, self.best = target, best
 
     def _update(self, algorithm) -> float:
-        opt = algorithm.opt
-        if opt is None or not len(opt) or not np.any(opt.get("feas")):
-            return 0.0
-        return 1.0 if float(opt.get("F")[opt.get("feas"), 0].min()) <= self.target else 0.0
+        best = self.best()
+        return 1.0 if best is not None and best <= self.target else 0.0
+
+
+class WalkerLog:
+    """The walkers evaluated so far (a replay counts them again): how many, and the values and
+    first objective of the best (lowest first objective)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.best_f: float | None = None
+        self.best_values: dict[str, float] | None = None
+
+    def add(self, rec: dict) -> bool:
+        """Count ``rec`` if it is a walker (:func:`is_walker`); True when it is the new best."""
+        if not is_walker(rec):
+            return False
+        self.n += 1
+        f = float(rec["F"][0])
+        if self.best_f is None or f < self.best_f:
+            self.best_f, self.best_values = f, rec.get("values")
+            return True
+        return False
+
+
+def is_walker(rec: dict) -> bool:
+    """An evaluation record of a walker: every trial completed inside the band, feasible."""
+    return bool(rec.get("walker")) and all(v <= 0 for v in rec["G"])
 
 
 class Walkers(Termination):
@@ -128,8 +159,9 @@ class Walkers(Termination):
 class StopRules(Termination):
     """The stop rules of a :class:`Budget` (module docstring); ``reason`` says which fired."""
 
-    def __init__(self, budget: Budget, clock: Callable[[], float], n_obj: int,
-                 walkers: Callable[[], int] = lambda: 0) -> None:
+    def __init__(self, budget: Budget, clock: Callable[[], float], n_obj: int, walkers: WalkerLog | None = None
+                 ) -> None:
+        walkers = WalkerLog() if walkers is None else walkers
         super().__init__()
         self.budget = budget
         self.n_obj = n_obj
@@ -147,9 +179,10 @@ class StopRules(Termination):
         if budget.time_s is not None:
             rules.append((TimeBudget(budget.time_s, clock), lambda: f"time budget ({budget.time_s:g} s) reached"))
         if budget.target is not None:
-            rules.append((Target(budget.target), lambda: f"target ({budget.target:g}) reached"))
+            rules.append((Target(budget.target, lambda: walkers.best_f),
+                          lambda: f"target ({budget.target:g}) reached by a walker"))
         if budget.walkers is not None:
-            rules.append((Walkers(budget.walkers, walkers), lambda: f"{budget.walkers} walker(s) found"))
+            rules.append((Walkers(budget.walkers, lambda: walkers.n), lambda: f"{budget.walkers} walker(s) found"))
         self.rules = rules
         self.reason: str | None = None
 

@@ -86,11 +86,21 @@ def test_cma_stage_on_local_processes_equals_serial(reference: Path, tmp_path: P
     assert _rows(tmp_path / "run") == _rows(reference)
 
 
-def test_the_target_stops_a_cma_stage(tmp_path: Path) -> None:
-    s = run_stage(Stage(name="walk", algorithm="cma", cost=COST, pop_size=4,
+def test_the_target_stops_a_cma_stage_once_a_walker_reaches_it(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    no_walkers = Stage(name="walk", algorithm="cma", cost=COST, pop_size=4,
+                       budget=Budget(stall_generations=None, generations=3, target=10.0))  # costs below 10, no walker
+    s = run_stage(no_walkers, SPEC, tmp_path / "none", SERIAL, starts=[TUNED], out=open(os.devnull, "w"))
+    assert s.stop == "generation budget (3) reached" and s.walkers == 0 and s.best_f[0] < 10.0
+    cost = replace(COST, band=(0.8, 1.5))  # the speeds of 0.5-s walks from a standing start: walkers
+    seen = []
+    s = run_stage(Stage(name="walk", algorithm="cma", cost=cost, pop_size=4,
                         budget=Budget(stall_generations=None, generations=50, target=10.0)),
-                  SPEC, tmp_path / "run", SERIAL, starts=[TUNED], out=open(os.devnull, "w"))
-    assert s.generations == 1 and s.stop == "target (10) reached"
+                  replace(SPEC, cost=cost), tmp_path / "run", SERIAL, starts=[TUNED], out=open(os.devnull, "w"),
+                  on_walker=seen.append)
+    assert s.stop == "target (10) reached by a walker" and s.first_walker["generation"] == s.generations
+    assert len(seen) == 1 and set(seen[0]) == set(TUNED)
 
 
 def test_resume_refuses_another_problem_and_a_second_run_into_a_used_folder(reference: Path, tmp_path: Path) -> None:
