@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from optim.objectives import SPEED_BAND
 from studies import reference
 from studies.common import Col, Study, mean_sd, participant_table, script_main, summary_value
 
@@ -44,7 +45,8 @@ def table(study: Study):
              "stride_time": f"{st:.3f} ± {st_sd:.3f} (Winter 1991)",
              "stride_length": f"{2 * sl:.3f} (Winter 1991)",
              "cot": reference.human_cot_text()}
-    paper = {"speed": "1.2-1.35 (the optimiser's band; Table II values " + reference.NOT_RECOVERED + ")",
+    band = f"{SPEED_BAND[0]:g}-{SPEED_BAND[1]:g}"
+    paper = {"speed": band + " (the optimiser's band; Table II values " + reference.NOT_RECOVERED + ")",
              "step_length": "'somewhat longer' than human (§III-B-2)", "stride_time": "'somewhat longer' than human",
              "cot": "within 1 SD of the human COT (values not recovered)"}
     return participant_table(
