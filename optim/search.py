@@ -206,8 +206,7 @@ def _reencode_population(algorithm, old: Scaling, new: Scaling) -> None:
 
 def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: BackendConfig = BackendConfig(),
               starts: list[dict[str, float]] | None = None, resume: bool = False, out=None,
-              command: str | None = None, quiet_done: bool = False,
-              on_walker: Callable[[dict[str, float]], None] | None = None) -> StageSummary:
+              command: str | None = None, on_walker: Callable[[dict[str, float]], None] | None = None) -> StageSummary:
     """Run (or resume) ``stage`` on ``spec`` into ``folder`` (its store), started from the
     parameter sets ``starts`` (``{name: value}``; missing names: the base values); print a
     progress line per generation to ``out`` (default stdout) and a final summary.
@@ -238,25 +237,7 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
 
         ck = store.last_checkpoint() if resume else None
         replay_to = ck[0] if ck else 0
-        scaling = Scaling()
-        history = store.get("bounds_history") or []
-        if not history or not replay_to:
-            history = [{"generation": 0, **scaling.bounds_json()}]
-        try:
-            widened = widened_bounds(Scaling.from_json(history[-1]), scaling)
-        except BoundsNarrowed as exc:
-            raise SearchError(f"--resume: {exc}") from None
-        if widened:
-            if stage.algorithm == "cma":
-                raise SearchError(f"--resume: the bounds of {sorted(widened)} changed since this CMA-ES stage "
-                                  "started; its search distribution lives in the old unit cube. Start a new stage "
-                                  "from its best design instead")
-            history.append({"generation": replay_to, **scaling.bounds_json()})
-            store.set(f"bounds_widened_{session}", {"generation": replay_to, "bounds": widened})
-            print(f"resume: bounds widened since generation {replay_to} ({', '.join(widened)}); the search "
-                  "continues in the new ones", file=out, flush=True)
-        store.set("bounds_history", history)
-
+        history = _bounds_history(store, stage, session, replay_to, out)
         problem = WalkingProblem(spec)
         cube = Scaling.from_json(history[0])
         x_starts = [cube.encode(_start_values(problem, s)) for s in starts]
@@ -280,14 +261,38 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
                                wall_s=clock.elapsed, stop=stop, out=Path(folder))
         store.set("summary", summary.as_json())
         fw = summary.first_walker
-        if not quiet_done:
-            print(f"done: {stop}; {summary.generations} generations, {summary.evaluations} evaluations, {walkers} "
-                  f"walkers, front {summary.front_size}, best COT {fmt_num(best_cot)}, best R {fmt_num(best_r)}"
-                  + ("" if fw is None else f", first walker after {fw['evaluations']} evaluations")
-                  + f", wall {fmt_time(summary.wall_s)}; store {store.path}", file=out, flush=True)
+        print(f"done: {stop}; {summary.generations} generations, {summary.evaluations} evaluations, {walkers} "
+              f"walkers, front {summary.front_size}, best COT {fmt_num(best_cot)}, best R {fmt_num(best_r)}"
+              + ("" if fw is None else f", first walker after {fw['evaluations']} evaluations")
+              + f", wall {fmt_time(summary.wall_s)}; store {store.path}", file=out, flush=True)
         return summary
     finally:
         store.close()
+
+
+def _bounds_history(store: Store, stage: Stage, session: int, replay_to: int, out) -> list[dict]:
+    """The bounds the run searched, from generation 0 on (``[{"generation", "lower", "upper"}, ...]``),
+    with the code's bounds appended (and recorded) where they were widened since the checkpoint
+    ``replay_to``; SearchError for narrowed bounds and for a widening under CMA-ES."""
+    scaling = Scaling()
+    history = store.get("bounds_history") or []
+    if not history or not replay_to:
+        history = [{"generation": 0, **scaling.bounds_json()}]
+    try:
+        widened = widened_bounds(Scaling.from_json(history[-1]), scaling)
+    except BoundsNarrowed as exc:
+        raise SearchError(f"--resume: {exc}") from None
+    if widened:
+        if stage.algorithm == "cma":
+            raise SearchError(f"--resume: the bounds of {sorted(widened)} changed since this CMA-ES stage "
+                              "started; its search distribution lives in the old unit cube. Start a new stage "
+                              "from its best design instead")
+        history.append({"generation": replay_to, **scaling.bounds_json()})
+        store.set(f"bounds_widened_{session}", {"generation": replay_to, "bounds": widened})
+        print(f"resume: bounds widened since generation {replay_to} ({', '.join(widened)}); the search "
+              "continues in the new ones", file=out, flush=True)
+    store.set("bounds_history", history)
+    return history
 
 
 def _start_values(problem: WalkingProblem, values: dict[str, float]) -> np.ndarray:
