@@ -33,13 +33,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from optim.config import ConfigError, participant_field
 from optim.scenario import Scenario, default_scenario, load_scenario
-from optim.search import BackendConfig, SearchError, StageSummary, best_row, fmt_time, run_stage
+from optim.search import SearchError, best_row, fmt_time, run_stage
 
 #: the bodies the fit is made and benchmarked for (height m, mass kg); outside them it warns
 TESTED_HEIGHT_M, TESTED_MASS_KG = (1.50, 1.95), (45.0, 110.0)
@@ -145,34 +146,9 @@ def fit(scenario: Scenario, out: str | Path, log=None, command: str | None = Non
     values, summaries = start["values"], []
     opt_file = out / "optimum.json"
     for stage in scenario.stages:
-        folder = out / stage.name
         spec = ProblemSpec(participant=scenario.participant, fixed=fixed, cost=stage.cost)
-        done = folder / "done"
-        if done.exists():
-            summary = json.loads((folder / "summary.json").read_text())
-            print(f"== {stage.name}: done before ({summary['stop']})", file=log, flush=True)
-        else:
-            resume = (folder / "store.sqlite").exists()
-            print(f"== {stage.name}: {stage.algorithm}, {stage.pop_size} per generation"
-                  + (", resumed" if resume else ""), file=log, flush=True)
-            def first_walker(walker: dict[str, float]) -> None:  # a walker on disk as soon as there is one
-                if not opt_file.exists():
-                    _write_json(opt_file, optimum_values(scenario, walker))
-
-            try:
-                s = run_stage(stage, spec, folder, scenario.backends, starts=[values], resume=resume, out=log,
-                              command=command, on_walker=first_walker)
-            except SearchError as exc:
-                raise FitError(str(exc)) from None
-            summary = _stage_facts(s)
-            stage_best = _stage_best(stage, folder)
-            _write_json(folder / "best.json", stage_best)
-            _write_json(folder / "summary.json", summary)
-            if stage_best["walker"]:
-                _write_json(opt_file, optimum_values(scenario, stage_best["values"]))
-            done.write_text(stage.name + "\n")
-        summaries.append(summary)
-        values = json.loads((folder / "best.json").read_text())["values"]
+        summaries.append(_fit_stage(scenario, stage, spec, out, values, log, command))
+        values = json.loads((out / stage.name / "best.json").read_text())["values"]
     band = scenario.stages[-1].cost.band
     info = {"participant": scenario.participant, "mass_kg": mass, "hip_height_m": hip, "start": start["source"],
             "command": command, "stages": summaries, "optimum": None, "check": None, "walker": False}
@@ -189,6 +165,38 @@ def fit(scenario: Scenario, out: str | Path, log=None, command: str | None = Non
     return info
 
 
+def _fit_stage(scenario: Scenario, stage, spec, out: Path, start: dict[str, float], log, command: str | None) -> dict:
+    """Run (resume, or skip when done) one stage of a fit from ``start``; its summary.  Writes the
+    stage's ``best.json``, ``summary.json`` and ``done``, and ``optimum.json`` at the first walker
+    and from the stage's best walker."""
+    folder, opt_file = out / stage.name, out / "optimum.json"
+    if (folder / "done").exists():
+        summary = json.loads((folder / "summary.json").read_text())
+        print(f"== {stage.name}: done before ({summary['stop']})", file=log, flush=True)
+        return summary
+    resume = (folder / "store.sqlite").exists()
+    print(f"== {stage.name}: {stage.algorithm}, {stage.pop_size} per generation" + (", resumed" if resume else ""),
+          file=log, flush=True)
+
+    def first_walker(walker: dict[str, float]) -> None:  # a walker on disk as soon as there is one
+        if not opt_file.exists():
+            _write_json(opt_file, optimum_values(scenario, walker))
+
+    try:
+        s = run_stage(stage, spec, folder, scenario.backends, starts=[start], resume=resume, out=log,
+                      command=command, on_walker=first_walker)
+    except SearchError as exc:
+        raise FitError(str(exc)) from None
+    summary = s.as_json()
+    best = _stage_best(stage, folder)
+    _write_json(folder / "best.json", best)
+    _write_json(folder / "summary.json", summary)
+    if best["walker"]:
+        _write_json(opt_file, optimum_values(scenario, best["values"]))
+    (folder / "done").write_text(stage.name + "\n")
+    return summary
+
+
 def first_walker_of(summaries: list[dict]) -> dict | None:
     """The fit's first walker: its stage, and the evaluations and elapsed time (s) of the fit until
     the generation that found it ended."""
@@ -200,10 +208,6 @@ def first_walker_of(summaries: list[dict]) -> dict | None:
                     "elapsed_s": wall + (fw["elapsed_s"] or 0.0)}
         evals, wall = evals + s["evaluations"], wall + s["wall_s"]
     return None
-
-
-def _stage_facts(s: StageSummary) -> dict:
-    return s.as_json()
 
 
 def _stage_best(stage, folder: Path) -> dict:
@@ -259,11 +263,8 @@ def main(argv: list[str] | None = None) -> int:
             scenario = default_scenario(participant)
         if args.workers is not None or args.backend is not None:
             b = scenario.backends
-            scenario = Scenario(participant=scenario.participant, stages=scenario.stages, start=scenario.start,
-                                params=scenario.params,
-                                backends=BackendConfig(backend=args.backend or b.backend,
-                                                       workers=args.workers or b.workers, scheduler=b.scheduler,
-                                                       timeout_s=b.timeout_s, retries=b.retries))
+            scenario = replace(scenario, backends=replace(b, backend=args.backend or b.backend,
+                                                          workers=args.workers or b.workers))
         try:
             check_body(scenario.participant, scenario.params)
         except ValueError as exc:
