@@ -39,7 +39,7 @@ import math
 import os
 import tomllib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TypeVar
 
@@ -170,20 +170,21 @@ def backend_fields(doc: dict) -> dict:
     return kw
 
 
-def budget_field(b, allowed: tuple[str, ...], where: str = "budget") -> Budget:
-    """A :class:`optim.stopping.Budget` from its table ``b`` (fields ``allowed``)."""
+def budget_field(b, allowed: tuple[str, ...], where: str = "budget", default: Budget | None = None) -> Budget:
+    """A :class:`optim.stopping.Budget` from its table ``b`` (fields ``allowed``; ``"none"``
+    switches a rule of ``default`` off)."""
     if not isinstance(b, dict):
         raise ConfigError(f"{where} = {b!r}: must be a table with fields {list(allowed)}")
     check_fields(b, allowed, where)
-    bk: dict = {}
+    bk: dict = {k: None for k, v in b.items() if v == "none"}
     for name in ("stall_generations", "generations", "evaluations", "walkers"):
-        if name in b:
+        if name in b and name not in bk:
             bk[name] = int_field(f"{where}.{name}", b[name], 1)
-    if "time_s" in b:
+    if "time_s" in b and "time_s" not in bk:
         bk["time_s"] = number_field(f"{where}.time_s", b["time_s"], 0.0, 1e9, lo_open=True)
-    if "target" in b:
+    if "target" in b and "target" not in bk:
         bk["target"] = number_field(f"{where}.target", b["target"], -math.inf, math.inf)
-    return Budget(**bk)
+    return replace(default or Budget(), **bk)
 
 
 def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) -> RunConfig:

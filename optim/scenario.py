@@ -35,7 +35,9 @@ relative to the file)::
     evaluations = 3000
     target = 0.4
     time_s = 1200.0
-    # walkers = 1                 # also: stop once this many walkers are found
+    # walkers = 1                 # also: stop once this many walkers are found; "none" switches a
+                                  # default rule off (defaults: nsga2 stall 10 and 1,000 generations,
+                                  # cma stall 50 and 1,000 generations)
 
     [[stage]]
     name = "nsga"
@@ -92,6 +94,9 @@ STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "
               "shape_weights", "budget")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
 TRIAL_KEYS = ("body", "speed", "dt", "duration")
+#: a stage's budget where its table does not say (NSGA-II: the paper's stall rule; CMA-ES, whose
+#: best improves in steps: 50 generations without a better design)
+DEFAULT_BUDGETS = {"nsga2": Budget(), "cma": Budget(stall_generations=50)}
 
 
 @dataclass(frozen=True)
@@ -240,8 +245,7 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
         kw["sigma"] = number_field(f"{where}.sigma", d["sigma"], 0.0, 1.0, lo_open=True)
     if "start_sigma" in d:
         kw["start_sigma"] = number_field(f"{where}.start_sigma", d["start_sigma"], 0.0, 1.0)
-    if "budget" in d:
-        kw["budget"] = budget_field(d["budget"], BUDGET_KEYS, f"{where}.budget")
+    kw["budget"] = budget_field(d.get("budget", {}), BUDGET_KEYS, f"{where}.budget", DEFAULT_BUDGETS[d["algorithm"]])
     if kw["algorithm"] == "cma" and len(kw["cost"].objectives) != 1:
         raise ScenarioError(f"{where}.objectives: CMA-ES minimises one objective, got {len(kw['cost'].objectives)}")
     if kw["algorithm"] == "cma" and kw["cost"].constraints:
