@@ -8,11 +8,11 @@ generation, the first one met naming the reason.
   constraint violation of the population falls;
 * the generation and evaluation budgets (pymoo's ``MaximumGenerationTermination``,
   ``MaximumFunctionCallTermination``);
-* the wall-time budget (:class:`TimeBudget`: the run's own clock, summed over its sessions, so a
+* the wall-time budget (:class:`Reaches` on the run's own clock, summed over its sessions, so a
   resumed run counts the time it already spent, and not its replay);
 * a target (:class:`Target`: a walker -- a design whose every trial completed inside the cost's
   speed band, feasible -- whose first objective is at or below it);
-* a number of walkers found (:class:`Walkers`).
+* a number of walkers found (:class:`Reaches` on :class:`WalkerLog`).
 
 :class:`StopRules` holds them (in that order) and remembers which one fired; an algorithm that
 stops by itself (CMA-ES's own tolerances) forces it.
@@ -95,15 +95,16 @@ class Stall(Termination):
         return self.stall / self.n_gen
 
 
-class TimeBudget(Termination):
-    """Stop once ``clock()`` (s, the run's own elapsed time) reaches ``time_s``."""
+class Reaches(Termination):
+    """Stop once ``value()`` reaches ``limit``: the run's own elapsed time (s, summed over its
+    sessions, its replay not counted) for the time budget, the walkers found for a walker count."""
 
-    def __init__(self, time_s: float, clock: Callable[[], float]) -> None:
+    def __init__(self, limit: float, value: Callable[[], float]) -> None:
         super().__init__()
-        self.time_s, self.clock = time_s, clock
+        self.limit, self.value = limit, value
 
     def _update(self, algorithm) -> float:
-        return self.clock() / self.time_s
+        return self.value() / self.limit
 
 
 class Target(Termination):
@@ -145,17 +146,6 @@ def is_walker(rec: dict) -> bool:
     return bool(rec.get("walker")) and all(v <= 0 for v in rec["G"])
 
 
-class Walkers(Termination):
-    """Stop once ``count()`` (the walkers found so far) reaches ``n``."""
-
-    def __init__(self, n: int, count: Callable[[], int]) -> None:
-        super().__init__()
-        self.n, self.count = n, count
-
-    def _update(self, algorithm) -> float:
-        return self.count() / self.n
-
-
 class StopRules(Termination):
     """The stop rules of a :class:`Budget` (module docstring); ``reason`` says which fired."""
 
@@ -177,12 +167,12 @@ class StopRules(Termination):
             rules.append((MaximumFunctionCallTermination(budget.evaluations),
                           lambda: f"evaluation budget ({budget.evaluations}) reached"))
         if budget.time_s is not None:
-            rules.append((TimeBudget(budget.time_s, clock), lambda: f"time budget ({budget.time_s:g} s) reached"))
+            rules.append((Reaches(budget.time_s, clock), lambda: f"time budget ({budget.time_s:g} s) reached"))
         if budget.target is not None:
             rules.append((Target(budget.target, lambda: walkers.best_f),
                           lambda: f"target ({budget.target:g}) reached by a walker"))
         if budget.walkers is not None:
-            rules.append((Walkers(budget.walkers, lambda: walkers.n), lambda: f"{budget.walkers} walker(s) found"))
+            rules.append((Reaches(budget.walkers, lambda: walkers.n), lambda: f"{budget.walkers} walker(s) found"))
         self.rules = rules
         self.reason: str | None = None
 
