@@ -193,3 +193,14 @@ def test_the_readme_scenario_example_parses(tmp_path: Path) -> None:
     s = load_scenario(tmp_path / "fit.toml")
     assert [(st.name, st.algorithm) for st in s.stages] == [("walk", "cma"), ("nsga", "nsga2")]
     assert s.stages[0].cost.trials[2].dt == 0.00025 and s.stages[1].budget.stall_generations == 10
+
+
+def test_a_stage_budget_defaults_by_algorithm_and_none_switches_a_rule_off(tmp_path: Path) -> None:
+    from optim.scenario import load_scenario
+
+    folder = _folder(tmp_path)
+    s = load_scenario(folder / "fit.toml")
+    assert s.stages[0].budget.stall_generations == 50 and s.stages[1].budget.stall_generations == 10
+    text = TINY.replace("generations = GENERATIONS", 'generations = 5\nstall_generations = "none"')
+    (folder / "fit.toml").write_text(text)
+    assert load_scenario(folder / "fit.toml").stages[0].budget.stall_generations is None
