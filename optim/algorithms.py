@@ -29,7 +29,7 @@ class Stage:
     """One search: ``algorithm`` (:data:`ALGORITHMS`) on ``cost`` within ``budget``, seeded by
     ``seed``; ``pop_size``; ``sigma`` (cma: initial step, unit coordinates); ``start_sigma``
     (nsga2: SD of the perturbations of the start designs that fill the first generation; 0:
-    uniform random)."""
+    uniform random); ``design``: the design space's changes to the paper's 28 parameters."""
 
     name: str = "nsga2"
     algorithm: str = "nsga2"
@@ -39,6 +39,7 @@ class Stage:
     pop_size: int = 100
     sigma: float = 0.04
     start_sigma: float = 0.0
+    design: tuple[tuple[str, float, float], ...] = ()  #: :func:`optim.space.design_scaling`
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:

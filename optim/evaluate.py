@@ -268,13 +268,15 @@ class Run:
         return None if self.res is None else r_after(self.res, 0.0)
 
     def penalty(self, name: str, **kw) -> float | None:
-        """:func:`neuromech.mechanisms.mechanism_penalty` (``name = "mechanism"``) or
-        ``shape_penalty`` (``"shape"``) over the steady walk, with keyword arguments ``kw``."""
+        """:func:`neuromech.mechanisms.mechanism_penalty` (``name = "mechanism"``),
+        ``shape_penalty`` (``"shape"``) or ``human_penalty`` (``"human"``) over the steady walk, with
+        keyword arguments ``kw``."""
         from neuromech import mechanisms
 
         key = (name, tuple(sorted((k, repr(v)) for k, v in kw.items())))
         if key not in self._penalties:
-            f = {"mechanism": mechanisms.mechanism_penalty, "shape": mechanisms.shape_penalty}[name]
+            f = {"mechanism": mechanisms.mechanism_penalty, "shape": mechanisms.shape_penalty,
+                 "human": mechanisms.human_penalty}[name]
             self._penalties[key] = None if self._half is None else _guarded(lambda r, t: f(r, t, **kw), self.res,
                                                                             self.steady_from)
         return self._penalties[key]

@@ -146,7 +146,7 @@ def fit(scenario: Scenario, out: str | Path, log=None, command: str | None = Non
     values, summaries = start["values"], []
     opt_file = out / "optimum.json"
     for stage in scenario.stages:
-        spec = ProblemSpec(participant=scenario.participant, fixed=fixed, cost=stage.cost)
+        spec = ProblemSpec(participant=scenario.participant, fixed=fixed, cost=stage.cost, design=stage.design)
         summaries.append(_fit_stage(scenario, stage, spec, out, values, log, command))
         values = json.loads((out / stage.name / "best.json").read_text())["values"]
     band = scenario.stages[-1].cost.band

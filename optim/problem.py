@@ -26,7 +26,7 @@ from pymoo.core.problem import ElementwiseProblem
 
 from optim.cost import Cost, Evaluation, evaluate_cost, paper_cost
 from optim.evaluate import Metrics, Run, Trial, run_trial
-from optim.space import Scaling
+from optim.space import Design, Scaling, design_scaling
 
 # ----------------------------------------------------------------------------- problem spec
 
@@ -48,10 +48,15 @@ class ProblemSpec:
     cost: Cost = field(default_factory=paper_cost)
     eval_delay_s: float = 0.0
     fault: tuple[tuple[str, object], ...] = field(default=())
+    design: Design = ()
 
     @property
     def duration(self) -> float:
         return self.cost.duration
+
+    def scaling(self) -> Scaling:
+        """The design space: the paper's 28, changed by ``design`` (:func:`optim.space.design_scaling`)."""
+        return design_scaling(self.design)
 
 
 def read_param_file(path: str | Path) -> dict[str, float]:
@@ -88,7 +93,7 @@ class Context:
         from neuromech.params import PARAM_INDEX
 
         self.spec = spec
-        self.scaling = Scaling()
+        self.scaling = spec.scaling()
         self.index = np.array([PARAM_INDEX[n] for n in self.scaling.names])
         self._bases: dict[str | None, np.ndarray] = {}
         self.base = self.base_of(None)
@@ -170,7 +175,7 @@ def record_for_failure(spec: ProblemSpec, status: str, cause: str, x: np.ndarray
     def failed(u: np.ndarray, trial: Trial) -> Run:
         return Run(trial, Metrics.failed(status, cause, trial.duration or spec.cost.duration))
 
-    values = {} if x is None else Scaling().values(x)
+    values = {} if x is None else spec.scaling().values(x)
     return record(spec, evaluate_cost(spec.cost, np.zeros(0) if x is None else x, failed, n_trials=1), values)
 
 
@@ -183,7 +188,7 @@ class WalkingProblem(ElementwiseProblem):
 
     def __init__(self, spec: ProblemSpec, **kwargs) -> None:
         self.spec = spec
-        self.scaling = Scaling()
+        self.scaling = spec.scaling()
         super().__init__(n_var=len(self.scaling.names), n_obj=len(spec.cost.objectives),
                          n_ieq_constr=len(spec.cost.constraints), xl=self.scaling.xl, xu=self.scaling.xu, **kwargs)
 

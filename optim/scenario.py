@@ -53,7 +53,9 @@ relative to the file)::
     generations = 30
 
 Other stage keys: ``dt`` (s, the step of a trial without its own), ``mechanism_weights`` and
-``shape_weights`` (tables overriding the penalties' part weights by name). A bad file raises
+``shape_weights`` (tables overriding the penalties' part weights by name), ``design`` (a table
+``{name = [lower, upper]}``: search one of the 28 in narrower bounds, or add another table
+parameter, e.g. a control law's gain, to the design; :func:`optim.space.design_scaling`). A bad file raises
 :class:`ScenarioError` naming the field and what is allowed.  :func:`default_scenario` is the
 scenario ``python -m optim.fit`` runs without ``--scenario``.
 """
@@ -91,7 +93,7 @@ class ScenarioError(ConfigError):
 TOP_KEYS = ("participant", "start", "params", "stage", *BACKEND_KEYS)
 STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "duration", "dt", "band", "stride_s",
               "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight", "mechanism_weights",
-              "shape_weights", "budget")
+              "shape_weights", "budget", "design")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
 TRIAL_KEYS = ("body", "speed", "dt", "duration")
 #: a stage's budget where its table does not say (NSGA-II: the paper's stall rule; CMA-ES, whose
@@ -176,6 +178,20 @@ def _weights(v, where: str, allowed: dict) -> tuple[tuple[str, float], ...]:
     return tuple((k, number_field(f"{where}.{k}", w, 0.0, math.inf)) for k, w in v.items())
 
 
+def _design(v, where: str) -> tuple[tuple[str, float, float], ...]:
+    from optim.space import design_scaling
+
+    if not isinstance(v, dict) or not all(isinstance(b, list) and len(b) == 2 for b in v.values()):
+        raise ScenarioError(f"{where} = {v!r}: must be a table {{name = [lower, upper]}}")
+    design = tuple((str(k), number_field(f"{where}.{k}", b[0], -math.inf, math.inf),
+                    number_field(f"{where}.{k}", b[1], -math.inf, math.inf)) for k, b in v.items())
+    try:
+        design_scaling(design)
+    except ValueError as e:
+        raise ScenarioError(f"{where}: {e}") from None
+    return design
+
+
 def parse_stage(d: dict, base: Path, i: int) -> Stage:
     """One ``[[stage]]`` table (module docstring)."""
     from neuromech.mechanisms import MECHANISM_WEIGHTS, SHAPE_WEIGHTS
@@ -237,6 +253,8 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
     if "shape_weights" in d:
         ckw["shape_weights"] = _weights(d["shape_weights"], f"{where}.shape_weights", SHAPE_WEIGHTS)
     kw: dict = {"name": name, "algorithm": d["algorithm"], "cost": Cost(**ckw)}
+    if "design" in d:
+        kw["design"] = _design(d["design"], f"{where}.design")
     if "seed" in d:
         kw["seed"] = int_field(f"{where}.seed", d["seed"], 0, 2**63 - 1)
     if "pop_size" in d:

@@ -146,7 +146,8 @@ def spec_json(spec: ProblemSpec, stage: Stage, starts: list[dict[str, float]]) -
     import json
 
     d = {"participant": spec.participant, "fixed": [list(f) for f in spec.fixed], "cost": spec.cost.as_json(),
-         "stage": stage.as_json(), "start": starts, "eval_delay_s": spec.eval_delay_s}
+         "stage": stage.as_json(), "start": starts, "eval_delay_s": spec.eval_delay_s,
+         **({"design": [list(d) for d in spec.design]} if spec.design else {})}
     return json.loads(json.dumps(d))  # tuples as lists, as the store gives them back
 
 
@@ -237,7 +238,7 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
 
         ck = store.last_checkpoint() if resume else None
         replay_to = ck[0] if ck else 0
-        history = _bounds_history(store, stage, session, replay_to, out)
+        history = _bounds_history(store, stage, spec, session, replay_to, out)
         problem = WalkingProblem(spec)
         cube = Scaling.from_json(history[0])
         x_starts = [cube.encode(_start_values(problem, s)) for s in starts]
@@ -270,11 +271,11 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
         store.close()
 
 
-def _bounds_history(store: Store, stage: Stage, session: int, replay_to: int, out) -> list[dict]:
+def _bounds_history(store: Store, stage: Stage, spec: ProblemSpec, session: int, replay_to: int, out) -> list[dict]:
     """The bounds the run searched, from generation 0 on (``[{"generation", "lower", "upper"}, ...]``),
     with the code's bounds appended (and recorded) where they were widened since the checkpoint
     ``replay_to``; SearchError for narrowed bounds and for a widening under CMA-ES."""
-    scaling = Scaling()
+    scaling = spec.scaling()
     history = store.get("bounds_history") or []
     if not history or not replay_to:
         history = [{"generation": 0, **scaling.bounds_json()}]

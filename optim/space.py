@@ -34,12 +34,13 @@ class Scaling:
     ``lower``, ``upper``: the bounds (default: the code's, :func:`neuromech.params.optimised_bounds`);
     ``log``: which coordinates are log-scaled; ``xl``, ``xu``: the design bounds (0 and 1)."""
 
-    def __init__(self, lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> None:
+    def __init__(self, lower: np.ndarray | None = None, upper: np.ndarray | None = None,
+                 names: tuple[str, ...] | None = None) -> None:
         from neuromech import params
 
-        self.names: tuple[str, ...] = params.OPTIMISED
+        self.names: tuple[str, ...] = params.OPTIMISED if names is None else tuple(names)
         if lower is None or upper is None:
-            lower, upper = params.optimised_bounds()
+            lower, upper = table_bounds(self.names)
         self.lower = np.asarray(lower, float).copy()
         self.upper = np.asarray(upper, float).copy()
         if self.lower.shape != (len(self.names),) or self.upper.shape != self.lower.shape:
@@ -67,17 +68,66 @@ class Scaling:
         """``{name: value}`` of design ``u``."""
         return dict(zip(self.names, map(float, self.decode(u))))
 
-    def bounds_json(self) -> dict[str, list[float]]:
-        """The bounds as JSON (recorded with a run, see :func:`widened_bounds`)."""
-        return {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
+    def bounds_json(self) -> dict[str, list]:
+        """The bounds as JSON (recorded with a run, see :func:`widened_bounds`); the names only
+        where they are not the paper's 28."""
+        from neuromech.params import OPTIMISED
+
+        names = {} if self.names == OPTIMISED else {"names": list(self.names)}
+        return {**names, "lower": self.lower.tolist(), "upper": self.upper.tolist()}
 
     @classmethod
     def from_json(cls, d: dict) -> Scaling:
-        return cls(np.array(d["lower"], float), np.array(d["upper"], float))
+        return cls(np.array(d["lower"], float), np.array(d["upper"], float), d.get("names"))
+
+
+def table_bounds(names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The parameter table's bounds of ``names`` (:data:`neuromech.params.ALL_PARAMS`; for the
+    paper's 28, :func:`neuromech.params.optimised_bounds`)."""
+    from neuromech import params
+
+    if tuple(names) == params.OPTIMISED:
+        return params.optimised_bounds()
+    spec = {s.name: s for s in params.ALL_PARAMS}
+    return np.array([spec[n].lower for n in names], float), np.array([spec[n].upper for n in names], float)
+
+
+#: a design beyond the paper's: ``(name, lower, upper)`` entries, see :func:`design_scaling`
+Design = tuple[tuple[str, float, float], ...]
+
+
+def design_scaling(design: Design = ()) -> Scaling:
+    """The design space of the paper's 28 parameters in the table's bounds, changed by ``design``:
+    an entry naming one of the 28 searches it in the bounds given, another table parameter (the
+    controller laws added since, e.g. ``hip_S0_swing``, ``swing_hf_GL``, or the contact's
+    ``contact_vy_max``) is added to the design.  Every bound must lie within the table's."""
+    from neuromech.params import ALL_PARAMS, OPTIMISED
+
+    table = {s.name: s for s in ALL_PARAMS}
+    names = list(OPTIMISED)
+    lower, upper = (list(b) for b in table_bounds(OPTIMISED))
+    for name, lo, hi in design:
+        if name not in table:
+            raise ValueError(f"design: {name!r} is not a parameter of the table (neuromech.params)")
+        t = table[name]
+        if not (t.lower <= lo < hi <= t.upper):
+            raise ValueError(f"design: {name} bounds [{lo}, {hi}] must satisfy {t.lower} <= lower < upper <= "
+                             f"{t.upper} (the table's)")
+        if name in names:
+            i = names.index(name)
+            lower[i], upper[i] = lo, hi
+        else:
+            names.append(name)
+            lower.append(lo)
+            upper.append(hi)
+    return Scaling(np.array(lower), np.array(upper), tuple(names))
 
 
 def changed_bounds(old: Scaling, new: Scaling) -> dict[str, list[float]]:
-    """``{name: [old lower, old upper, new lower, new upper]}`` of every bound that differs."""
+    """``{name: [old lower, old upper, new lower, new upper]}`` of every bound that differs;
+    ValueError if the two name other parameters."""
+    if old.names != new.names:
+        raise ValueError(f"the design's parameters differ: {sorted(set(old.names) ^ set(new.names))}")
     return {n: [float(a), float(b), float(c), float(d)]
             for n, a, b, c, d in zip(new.names, old.lower, old.upper, new.lower, new.upper) if (a, b) != (c, d)}
 

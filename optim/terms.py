@@ -24,6 +24,8 @@ The walk search's (the steady walk: the second half of the record; see :class:`~
 * ``mechanism``, ``shape``: :func:`neuromech.mechanisms.mechanism_penalty` and ``shape_penalty``
   over the steady walk (0 when the paper's gait cycle and the human stance shape are there; 2
   where unmeasurable), with the cost's stride range and penalty weights;
+* ``human``: :func:`neuromech.mechanisms.human_penalty` over the steady walk (COT, peak GRF, trunk
+  pitch, hip angle, ankle vs hip work against issue 15's human targets; 10 where unmeasurable);
 
 and of a run that did not complete:
 
@@ -116,6 +118,14 @@ def shape(run: Run, cost: Cost) -> float:
     kw = {"weights": dict(cost.shape_weights)} if cost.shape_weights else {}
     p = run.penalty("shape", stride_s=cost.stride_s, **kw)
     return 2.0 if p is None else p
+
+
+@term("human")
+def human(run: Run, cost: Cost) -> float:
+    """:func:`neuromech.mechanisms.human_penalty` over the steady walk: 0 when it spends energy,
+    propels itself and loads the ground like a person (issue 15's targets); 10 where unmeasurable."""
+    p = run.penalty("human")
+    return 10.0 if p is None else p
 
 
 # ----------------------------------------------------------------------------- a fall's

@@ -90,6 +90,8 @@ def scale_values(values: dict[str, float], p_from: np.ndarray, p_to: np.ndarray)
     out = dict(values)
     for name, v in values.items():
         f = rm / rl if name.endswith("_k") and name != "lig_k" else factor.get(name, 1.0)
+        if name not in s.names:  # a parameter beyond the paper's 28 (a control law's): dimensionless
+            continue
         i = s.names.index(name)
         out[name] = float(np.clip(v * f, s.lower[i], s.upper[i]))
     return out

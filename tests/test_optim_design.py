@@ -1,0 +1,55 @@
+"""The design space beyond the paper's 28: a scenario stage may add table parameters (the
+control laws added for issue 15) and narrow bounds; designs decode into the full parameter
+vector; bad entries are refused by name."""
+
+import numpy as np
+import pytest
+
+from neuromech.params import OPTIMISED, PARAM_INDEX
+from optim.problem import ProblemSpec, WalkingProblem, context
+from optim.scenario import ScenarioError, parse_stage
+from optim.space import Scaling, design_scaling
+from optim.terms import TERMS
+
+DESIGN = (("swing_hf_GL", 0.0, 3.0), ("contact_vy_max", 0.01, 1.0), ("thigh_ref1", -1.0, 1.0))
+
+
+def test_a_design_adds_table_parameters_and_narrows_the_papers_bounds():
+    s = design_scaling(DESIGN)
+    assert s.names == (*OPTIMISED, "swing_hf_GL", "contact_vy_max")
+    i = s.names.index("thigh_ref1")
+    assert (s.lower[i], s.upper[i]) == (-1.0, 1.0)
+    j = s.names.index("contact_vy_max")
+    assert s.log[j] and not s.log[s.names.index("swing_hf_GL")]
+    u = np.full(len(s.names), 0.5)
+    assert s.decode(u)[j] == pytest.approx(0.1)  # log-scaled: the geometric mean of 0.01 and 1
+    assert Scaling.from_json(s.bounds_json()).names == s.names
+    assert design_scaling(()).names == OPTIMISED == Scaling().names
+
+
+def test_a_problem_with_a_design_decodes_the_added_parameters_into_the_walker():
+    spec = ProblemSpec(design=DESIGN)
+    problem = WalkingProblem(spec)
+    assert problem.n_var == len(OPTIMISED) + 2
+    u = np.full(problem.n_var, 0.25)
+    p = context(spec).params(u)
+    assert p[PARAM_INDEX["swing_hf_GL"]] == pytest.approx(0.75)
+    assert problem.encode_params({"swing_hf_GL": 1.5})[len(OPTIMISED)] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("bad, word", [(("no_such", 0.0, 1.0), "no_such"), (("swing_hf_GL", -1.0, 1.0), "swing_hf_GL"),
+                                       (("thigh_ref1", 1.0, 0.5), "thigh_ref1")])
+def test_a_bad_design_entry_is_refused_by_name(bad, word):
+    with pytest.raises(ValueError, match=word):
+        design_scaling((bad,))
+    stage = {"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}],
+             "design": {bad[0]: [bad[1], bad[2]]}}
+    with pytest.raises(ScenarioError, match=word):
+        parse_stage(stage, None, 0)
+
+
+def test_a_scenario_stage_reads_its_design():
+    stage = parse_stage({"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0, "human": 0.1}}],
+                         "design": {"swing_hf_GL": [0.0, 3.0]}}, None, 0)
+    assert stage.design == (("swing_hf_GL", 0.0, 3.0),)
+    assert "human" in TERMS
