@@ -1,6 +1,7 @@
 """Table IV stiffness re-optimisation (optim.stiffness): closed-form and oracle cases on
-synthetic units, smoothing error, failure reporting, input errors, extraction from a
-simulation record."""
+synthetic units, the isometric point (feasible, never beaten from above), release between
+samples, records of several strides against their mean, smoothing error, failure reporting,
+input errors, extraction from a simulation record and from a real participant's walk."""
 
 from __future__ import annotations
 
@@ -13,12 +14,16 @@ import pytest
 
 from optim.stiffness import (
     CLUTCH_UNITS,
+    DEFECT_TOL,
+    FEAS_TOL,
     MAX_ITER,
     SMOOTH_EPS,
     UnitCycle,
     cycles_from_simulation,
+    episodes,
     fv_smooth,
     isometric_energy,
+    isometric_point,
     markdown,
     power_smooth,
     reoptimise_unit,
@@ -30,6 +35,10 @@ from optim.stiffness import (
 T, N = 1.1, 101  # cycle duration (s), samples 0..100 %
 K0, FMAX, LOPT, VMAX = 60000.0, 6000.0, 0.08, 12.0  # KE-like unit (Geyer's VAS F_max, l_opt)
 S = np.linspace(0.0, 1.0, N)
+#: the smoothed f_V(0) (~1 + (19.4 - 6) eps / 2): an isometric fibre needs that much less activation
+FV0 = float(ca.DM(fv_smooth(0.0)))
+#: the smoothed cost of the isometric point over E_iso: phi_smooth(0) / (phi(0) f_V,smooth(0))
+ISO_RATIO = float(ca.DM(power_smooth(1.0, 0.0))) / (0.07 * FV0)
 
 
 def spring_cycle(peak=2500.0, engaged=0.35, k0=K0, name="KE"):
@@ -47,6 +56,44 @@ def always_loaded_cycle(k0=K0):
     return UnitCycle("KE", force / k0, force, T, k0, FMAX, LOPT, VMAX)
 
 
+def release_cycle(speed, f_max=1500.0, l_opt=0.05, peak=0.25):
+    """An AKP-like unit (v_max l_opt = 0.6 m/s) whose length is a sinusoid about its lock, two
+    periods per cycle: the spring k0 max(0, dl) is engaged twice and released while the unit
+    still shortens at ``speed`` m/s, with engagement and release between samples (0.37 of a
+    sample before 0 %, 50 %, 100 %).  Peak force ``peak`` F_max."""
+    amp = speed * T / (4 * np.pi)
+    k0 = peak * f_max / amp
+    dl = amp * np.sin(4 * np.pi * (S - 0.37 / (N - 1)))
+    dl[-1] = dl[0]
+    force = k0 * np.maximum(dl, 0.0)
+    force[-1] = force[0]
+    return UnitCycle("AKP", dl, force, T, k0, f_max, l_opt, VMAX)
+
+
+def strides_record(jitter=(0.0, 0.012, -0.015, 0.006, -0.004), locks_mm=(0.0, 4.0, -3.0, 6.0, 1.0), dt=0.005):
+    """A clutch over five strides of 1.1 s, as the walker records it: in stride j the unit,
+    whose length is a sine about the lock ``locks_mm[j]``, engages at (0.2 + jitter[j]) of the
+    stride and is released 0.3 of a stride later while still shortening at 0.34 m/s; force
+    k0 max(0, dl - lock), the lock recorded.  Returns the record (periodic=False) and the mean of
+    its strides taken as the old extraction did (force and length averaged separately)."""
+    per = int(round(T / dt))
+    tau = np.arange(per) * dt / T  # phase in each stride
+    amp, width = 0.036, 0.3
+    dls, fs, lks = [], [], []
+    for jit, lock in zip(jitter, np.asarray(locks_mm) * 1e-3):
+        z = (tau - 0.2 - jit) / width
+        wave = np.where((z > -0.25) & (z < 1.25), np.sin(np.pi * z), -np.sin(np.pi / 4))
+        dls.append(lock + amp * wave)
+        fs.append(K0 * amp * np.where((z > 0) & (z < 1), np.sin(np.pi * z), 0.0))
+        lks.append(np.full(per, lock))
+    rec = UnitCycle("KE", np.concatenate(dls + [dls[0][:1]]), np.concatenate(fs + [fs[0][:1]]),
+                    len(jitter) * T, K0, FMAX, LOPT, VMAX, lock=np.concatenate(lks + [lks[0][:1]]),
+                    strides=len(jitter), periodic=False)
+    mean_dl, mean_f = np.mean(dls, axis=0), np.mean(fs, axis=0)
+    mean = UnitCycle("KE", np.r_[mean_dl, mean_dl[0]], np.r_[mean_f, mean_f[0]], T, K0, FMAX, LOPT, VMAX)
+    return rec, mean
+
+
 # ----------------------------------------------------------------------------- closed form
 
 
@@ -59,17 +106,21 @@ def test_spring_force_with_given_stiffness_is_isometric_at_l_opt():
     assert r.success, r.status
     assert r.status == "Solve_Succeeded"
     assert r.stiffness_ratio == pytest.approx(1.0, abs=1e-12)
+    assert [s["side"] for s in r.sides] == ["k = k_given"] and r.ridge is None and r.defect is None
     n = N - 1
     f = cy.force[:-1]
-    inter = (f + np.roll(f, 1)) > 0  # loaded intervals, incl. those of engagement and release
-    assert np.max(np.abs(r.fibre_velocity[inter])) / (VMAX * LOPT) < 1e-9
+    loaded = f >= 1e-6 * FMAX
+    assert np.max(np.abs(r.fibre_velocity[loaded])) / (VMAX * LOPT) < 1e-9
     assert r.max_speed_norm < 1e-9
-    assert np.allclose(r.fibre_length[f > 0], LOPT, rtol=1e-4)  # f_L is flat to third order at l_opt
-    fmid = 0.5 * (f + np.roll(f, 1))
-    assert np.allclose(r.activation[inter], fmid[inter] / FMAX / (1 + 6.7 * SMOOTH_EPS), rtol=1e-4)
+    assert np.all(np.isnan(r.fibre_length[~loaded]))  # the slack fibre is free: no value
+    assert np.allclose(r.fibre_length[loaded], LOPT, rtol=1e-4)  # f_L is flat to third order at l_opt
+    assert np.allclose(r.activation[loaded], f[loaded] / FMAX / FV0, rtol=1e-4)
+    assert np.all(r.activation[~loaded] == 0.0)
     assert r.energy_exact_J == pytest.approx(r.energy_iso_J, rel=1e-9)
     # smoothing raises f_V(0) by (19.4 - 6) eps / 2, so the smoothed energy is that much lower
     assert r.smoothing_change == pytest.approx((19.4 - 6.0) * SMOOTH_EPS / 2, rel=0.02)
+    assert r.cot_ratio == pytest.approx(ISO_RATIO, rel=1e-9)
+    assert r.iso_cot_ratio == pytest.approx(ISO_RATIO, rel=1e-12)
     assert r.energy_iso_J == pytest.approx(0.07 * VMAX * LOPT * T / n * f.sum(), rel=1e-12)
 
 
@@ -77,11 +128,13 @@ def test_spring_force_free_stiffness_is_not_isometric_but_matches_reduced_oracle
     """Stiffness free: the isometric point is feasible but is a ridge of the cost (lengthening is
     cheaper than shortening; module doc), so the optimum is another k at lower cost.  With the
     force never zero, the fibre is determined by (k, offset): the NLP must agree with a direct
-    two-variable minimisation of the same discretised energy (activation eliminated)."""
+    two-variable minimisation of the same discretised energy (activation eliminated; fibre
+    velocity the central difference on the closed ring of samples)."""
     scipy_opt = pytest.importorskip("scipy.optimize")
     cy = always_loaded_cycle()
     r = reoptimise_unit(cy)
     assert r.success, r.status
+    assert r.episodes == 1 and r.iso_violation < FEAS_TOL
     n = N - 1
     h = T / n
     dl, f = cy.length_change[:-1] / LOPT, cy.force[:-1] / FMAX
@@ -89,12 +142,12 @@ def test_spring_force_free_stiffness_is_not_isometric_but_matches_reduced_oracle
     kap, c = ca.SX.sym("kap"), ca.SX.sym("c")
     lam = dl + c - f / (kap * kref)
     lam_p = ca.vertcat(lam[n - 1], lam[: n - 1])
-    u = (lam - lam_p) / (h * VMAX)
-    fmid = 0.5 * (f + np.roll(f, 1))
+    lam_n = ca.vertcat(lam[1:], lam[0])
+    u = (lam_n - lam_p) / (2 * h * VMAX)
     from neuromech.muscle import force_length
 
-    a = fmid / (force_length(0.5 * (lam + lam_p)) * fv_smooth(u))
-    cost = ca.Function("J", [kap, c], [ca.sum1(power_smooth(a, u)) / (0.07 * fmid.sum())])
+    a = f / (force_length(lam) * fv_smooth(u))
+    cost = ca.Function("J", [kap, c], [ca.sum1(power_smooth(a, u)) / (0.07 * f.sum())])
     grid = [(float(cost(kk, cc)), kk, cc) for kk in np.linspace(0.6, 1.8, 61) for cc in np.linspace(0.9, 1.1, 41)]
     _, kk, cc = min(grid)
     best = scipy_opt.minimize(lambda z: float(cost(z[0], z[1])), [kk, cc], method="Nelder-Mead",
@@ -117,17 +170,79 @@ def test_isometric_stiffness_is_a_ridge_with_the_closed_form_slope():
         assert r.energy_exact_J - r.energy_iso_J == pytest.approx(predicted, rel=0.15)
 
 
-def test_starts_on_both_sides_keep_the_best():
+def test_both_sides_solved_from_the_isometric_point_and_a_symmetric_bump_is_a_ridge():
+    """One solve with k <= k_given and one with k >= k_given, both from the isometric point: the
+    cheaper is kept, neither is above the isometric point, and for a bump symmetric in time the
+    two minima cost the same within 0.1 %: the result says it is a ridge."""
     r = reoptimise_unit(spring_cycle())
-    assert [s["kappa0"] for s in r.starts] == [1.0, 0.9, 1.1]
-    solved = [s for s in r.starts if s["success"]]
-    assert r.cot_ratio == pytest.approx(min(s["cot_ratio"] for s in solved), rel=1e-12)
-    sides = {s["stiffness_ratio"] > 1 for s in solved}
-    assert sides == {True, False}  # symmetric bump: a minimum on each side of k0, nearly equal
-    assert r.iterations == sum(s["iterations"] for s in r.starts)
-    assert reoptimise_unit(spring_cycle(), starts=(1.2,)).success
-    with pytest.raises(ValueError, match="starts"):
-        reoptimise_unit(spring_cycle(), starts=(100.0,))
+    assert [s["side"] for s in r.sides] == ["k <= k_given", "k >= k_given"]
+    assert all(s["success"] for s in r.sides)
+    lo, hi = r.sides
+    assert lo["stiffness_ratio"] < 1.0 - 1e-3 and hi["stiffness_ratio"] > 1.0 + 1e-3  # a minimum on each side
+    assert r.cot_ratio == pytest.approx(min(s["cot_ratio"] for s in r.sides), rel=1e-12)
+    assert all(s["cot_ratio"] <= r.iso_cot_ratio + 1e-12 for s in r.sides)
+    assert r.side_gap == pytest.approx(max(s["cot_ratio"] for s in r.sides) / r.cot_ratio - 1.0)
+    assert r.side_gap < 1e-3 and r.ridge is True and r.defect is None
+    assert r.iterations == sum(s["iterations"] for s in r.sides)
+    assert "| yes |" in markdown([r])
+
+
+def test_asymmetric_force_is_no_ridge():
+    """The asymmetric always-loaded force: the two sides' minima differ by more than 0.1 %, so
+    the side of the kept one is a finding."""
+    r = reoptimise_unit(always_loaded_cycle())
+    assert r.success and r.side_gap > 1e-3 and r.ridge is False
+    assert "| no |" in markdown([r])
+
+
+# ----------------------------------------------------------------------------- release and strides
+
+
+@pytest.mark.parametrize("speed", [0.33, 0.49, 0.66, 0.9])
+def test_release_between_samples_while_shortening_keeps_the_isometric_point(speed):
+    """Spring data whose unit still shortens when its tendon goes slack, between samples (0.9 m/s
+    is beyond the fibre's v_max l_opt = 0.6 m/s).  The slack sample after release has a negative
+    stretch; the fibre need not follow the unit there, so the isometric point is feasible, the
+    fixed-stiffness solve returns it (ratio 1 within 0.002; the exact energy is E_iso) and the
+    free one is no dearer (the old formulation, stretch = 0 at that sample, gave 1.015 / 1.031 /
+    1.066 for the first three with the stiffness fixed)."""
+    cy = release_cycle(speed)
+    assert speed * 0.999 < np.max(-np.diff(cy.length_change)) / (T / (N - 1)) < speed  # shortening at release
+    iso = isometric_point(cy)
+    assert iso["episodes"] == 2 and iso["violation"] < 1e-12
+    assert iso["cot_ratio"] == pytest.approx(ISO_RATIO, rel=1e-9)
+    fixed = reoptimise_unit(cy, fix_k=True)
+    assert fixed.success, fixed.status
+    assert fixed.cot_ratio == pytest.approx(1.0, abs=2e-3)
+    assert fixed.energy_exact_J == pytest.approx(fixed.energy_iso_J, rel=1e-6)
+    free = reoptimise_unit(cy)
+    assert free.success, free.status
+    assert free.cot_ratio <= 1.0 + DEFECT_TOL and free.defect is None
+
+
+def test_record_of_strides_is_spring_consistent_where_their_mean_is_not():
+    """Five strides of one clutch whose engagement times jitter by up to 1.5 % of the stride and
+    whose locks differ by up to 9 mm.  Each episode, taken in its own lock-relative coordinate,
+    lies on the spring line: the isometric point of the record is feasible and the solves stay at
+    or below it.  The mean cycle of the same strides (force and length averaged separately) has
+    low-force shoulders no fixed fibre produces: its isometric point violates the tendon."""
+    rec, mean = strides_record()
+    assert len(episodes(rec)) == 5
+    iso = isometric_point(rec)
+    assert iso["violation"] < 1e-12 and iso["cot_ratio"] == pytest.approx(ISO_RATIO, rel=1e-9)
+    assert isometric_energy(rec) == pytest.approx(isometric_energy(mean), rel=1e-9)  # per stride, same force
+    assert isometric_point(mean)["violation"] > 1e-3
+    r = reoptimise_unit(rec)
+    assert r.success, r.status
+    assert r.iso_violation < 1e-12 and r.cot_ratio <= 1.0 + DEFECT_TOL and r.defect is None
+    fixed = reoptimise_unit(rec, fix_k=True)
+    assert fixed.cot_ratio == pytest.approx(1.0, abs=2e-3)
+    # one common frame for all strides instead: the walker's own fibre is off l_opt where the
+    # locks differ, so the isometric point is not feasible
+    assert isometric_point(dataclasses.replace(rec, lock=None))["violation"] > 1e-3
+
+
+# ----------------------------------------------------------------------------- data no spring produces
 
 
 def hysteresis_cycle(unload_ratio):
@@ -145,27 +260,34 @@ def hysteresis_cycle(unload_ratio):
 
 
 def test_non_spring_force_gives_different_k_and_no_higher_cost():
-    """A loop in the force-length plane absorbing energy: the optimum is another stiffness than
-    the given one and costs less than the isometric clutch's estimate (the fibre lengthens under
-    load, which Krishnaswamy's cost makes cheaper than isometric force)."""
+    """A loop in the force-length plane absorbing energy: the isometric point is infeasible (no
+    spring reproduces it), the optimum is another stiffness than the given one and costs less
+    than the isometric clutch's estimate (the fibre lengthens under load, which Krishnaswamy's
+    cost makes cheaper than isometric force)."""
     cy = hysteresis_cycle(1.1)
     work = float(np.sum(0.5 * (cy.force[1:] + cy.force[:-1]) * np.diff(cy.length_change)))
     assert work > 0  # done on the unit
     r = reoptimise_unit(cy)
     assert r.success, r.status
+    assert r.iso_violation > 1e-3
     assert abs(r.stiffness_ratio - 1.0) > 0.02
-    assert r.energy_opt_J <= r.energy_iso_J
+    assert r.energy_opt_J <= r.energy_iso_J and r.defect is None
     assert r.cot_ratio == pytest.approx(r.energy_opt_J / r.energy_iso_J)
-    assert np.max(np.abs(r.fibre_velocity)) > 1e-3  # not isometric
+    assert np.nanmax(np.abs(r.fibre_velocity)) > 1e-3  # not isometric
 
 
-def test_net_positive_work_costs_more_than_the_isometric_estimate():
+def test_net_positive_work_above_the_isometric_estimate_is_a_defect():
     """The reverse loop (the unit does net positive work): no fibre trajectory is isometric, the
-    fibre must shorten under load, and the optimum costs more than the isometric estimate -- the
-    solver reports it as it is (the isometric energy is not attainable for such data)."""
-    r = reoptimise_unit(hysteresis_cycle(0.9))
+    fibre must shorten under load, and the optimum costs more than the isometric estimate.  That
+    is reported as a defect of the data, not as a result, and keeps the COT re-estimate out."""
+    cy = hysteresis_cycle(0.9)
+    r = reoptimise_unit(cy)
     assert r.success, r.status
-    assert r.cot_ratio > 1.0
+    assert r.cot_ratio > 1.0 + DEFECT_TOL
+    assert r.defect is not None and "not a spring's" in r.defect
+    assert r.defect in markdown([r])
+    tab = stiffness_table([cy, spring_cycle()], cot_total=0.3, body_mass=80.0, distance=1.3)
+    assert tab["cot_reestimated"] is None
 
 
 def test_smoothing_changes_the_cost_by_less_than_one_percent():
@@ -223,7 +345,7 @@ def test_slipped_clutch_at_its_force_cap_is_infeasible_and_reported():
     r = reoptimise_unit(dataclasses.replace(cy, force=np.minimum(cy.force, FMAX)))
     assert not r.success and r.cot_ratio is None and r.stiffness_ratio is None
     assert r.status in ("Infeasible_Problem_Detected", "Maximum_Iterations_Exceeded", "Restoration_Failed")
-    assert r.solve_time_s >= 0.0 and all(st["iterations"] <= MAX_ITER for st in r.starts)
+    assert r.solve_time_s >= 0.0 and all(st["iterations"] <= MAX_ITER for st in r.sides)
 
 
 def test_unloaded_unit_is_reported_without_numbers():
@@ -244,6 +366,11 @@ def test_unloaded_unit_is_reported_without_numbers():
     (dict(k_given=-1.0), "k_given"),
     (dict(f_max=float("nan")), "f_max"),
     (dict(force=np.zeros((N, 2))), "force: expected a 1-D array"),
+    (dict(strides=0), "strides"),
+    (dict(strides=1.5), "strides"),
+    (dict(lock=np.zeros(N - 1)), "lock: shape"),
+    (dict(lock=np.full(N, np.nan)), "lock: NaN"),
+    (dict(periodic=False), "must begin and end slack"),
 ])
 def test_bad_inputs_raise_naming_the_field(change, field):
     kw = dict(name="KE", length_change=np.zeros(N), force=np.ones(N), duration=T, k_given=K0, f_max=FMAX,
@@ -257,7 +384,7 @@ def test_ipopt_quiet_by_default_verbose_on_request(capfd):
     reoptimise_unit(spring_cycle())
     out = capfd.readouterr().out
     assert "Ipopt" not in out and "iter" not in out
-    reoptimise_unit(spring_cycle(), verbose=True, starts=(1.0,))
+    reoptimise_unit(spring_cycle(), verbose=True, fix_k=True)
     assert "EXIT: Optimal Solution Found" in capfd.readouterr().out
 
 
@@ -272,10 +399,11 @@ def test_write_table_and_cli_usage_errors(tmp_path, capsys):
     assert [p.name for p in paths] == ["stiffness_table.csv", "stiffness_table.md", "stiffness_table.json"]
     doc = json.loads(paths[2].read_text())
     assert doc["rows"][1]["success"] is False and doc["rows"][1]["stiffness_ratio"] is None
-    assert len(doc["rows"][0]["starts"]) == 3
+    assert [side["side"] for side in doc["rows"][0]["sides"]] == ["k <= k_given", "k >= k_given"]
+    assert doc["rows"][0]["ridge"] is True and doc["rows"][0]["defect"] is None
     assert paths[0].read_text().count("\n") == 3
-    assert main(["--participant", "1", "--n", "2"]) == 2
-    assert "--n" in capsys.readouterr().err
+    assert main(["--participant", "1", "--duration", "-1"]) == 2
+    assert "--duration" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- table & extraction
@@ -295,9 +423,15 @@ class _FakeResult:
         return self._y[name]
 
 
-def _fake_walk(n_strides=3, stride=1.1, dt=0.005):
-    """Three strides of a 'walker' with a 60 % stance, smooth joint angles and a KE-like clutch
-    force in early stance (the other units: scaled copies), for both legs."""
+#: engagement phase of each stride of the fake walk (the strides differ, as the walker's do)
+FAKE_ENGAGE = (0.02, 0.035, 0.01, 0.03, 0.025)
+
+
+def _fake_walk(n_strides=3, stride=1.1, dt=0.005, engage=FAKE_ENGAGE):
+    """Strides of a 'walker' with a 60 % stance, smooth joint angles and a clutch force in early
+    stance for every unit (engaged at phase ``engage[j]`` of stride j, cyclically, 0.3 of a stride
+    long; a negative phase engages before heel strike), for both legs.  The recorded clutch lock
+    is the walker's: force = k (length change - lock)."""
     from neuromech import mtu
     from neuromech.params import PARAM_NAMES, nominal_params, with_values
 
@@ -307,6 +441,7 @@ def _fake_walk(n_strides=3, stride=1.1, dt=0.005):
     P = dict(zip(PARAM_NAMES, p))
     t = np.arange(0.0, n_strides * stride + 0.3, dt)
     ph = ((t - 0.1) / stride) % 1.0  # heel strikes at 0.1 + k stride
+    engage = np.asarray(engage)[np.clip(np.floor((t - 0.1) / stride).astype(int), 0, None) % len(engage)]
     stance = ph < 0.6
     xs, ys = {}, {}
     for leg in ("r", "l"):
@@ -315,9 +450,13 @@ def _fake_walk(n_strides=3, stride=1.1, dt=0.005):
         xs[f"ankle_{leg}"] = 0.1 * np.sin(2 * np.pi * ph)
         ys[f"grf_heel_y_{leg}"] = np.where(stance & (ph < 0.4), 400.0, 0.0)
         ys[f"grf_ball_y_{leg}"] = np.where(stance & (ph > 0.1), 400.0, 0.0)
+        angles = (xs[f"hip_{leg}"], xs[f"knee_{leg}"], xs[f"ankle_{leg}"])
         for k, u in enumerate(mtu.CLUTCH):
-            f = np.where(ph < 0.3, (200.0 + 50 * k) * np.sin(np.pi * ph / 0.3) ** 2, 0.0)
+            z = ((ph - engage + 0.5) % 1.0 - 0.5) / 0.3
+            f = np.where((z > 0) & (z < 1), (200.0 + 50 * k) * np.sin(np.pi * z) ** 2, 0.0)
             ys[f"force_{u.name}_{leg}"] = f
+            dl = np.asarray(mtu.length_change(u, angles, P), float)
+            xs[f"clutch_lock_{u.name}_{leg}"] = dl - f / P[f"{u.name}_k"]
             # the walker's accumulator: activation F/F_max, isometric, phi(0) = 0.07
             p_met = 0.07 * P["clutch_v_max"] * P[f"{u.name}_l_opt"] * f
             xs[f"E_met_kr_{u.name}_{leg}"] = np.r_[0.0, np.cumsum(0.5 * (p_met[1:] + p_met[:-1]) * dt)]
@@ -325,35 +464,49 @@ def _fake_walk(n_strides=3, stride=1.1, dt=0.005):
     return _FakeResult(t, p, xs, ys), P, stride
 
 
-def test_cycles_from_simulation_and_table():
+def test_cycles_from_simulation_takes_every_episode_unaveraged():
     from neuromech import mtu
 
     res, P, stride = _fake_walk()
-    cycles = cycles_from_simulation(res, leg="r", n=N)
+    cycles = cycles_from_simulation(res, leg="r")
     assert tuple(cycles) == CLUTCH_UNITS
     ke = cycles["KE"]
-    assert ke.duration == pytest.approx(stride, abs=0.005)  # one sample
+    assert not ke.periodic and ke.strides == 3 and ke.meta["strides"] == 3
+    assert ke.meta["episodes"] == 3 and len(episodes(ke)) == 3  # one per stride, each counted once
+    assert ke.meta["stride_time"] == pytest.approx(stride, abs=0.005)  # one sample
     assert ke.k_given == P["KE_k"] and ke.f_max == P["KE_f_max"] and ke.l_opt == P["KE_l_opt"]
-    assert ke.v_max == P["clutch_v_max"] and ke.meta["strides"] == 3
-    ph = np.linspace(0, 1, N)
-    knee = 0.3 + 0.5 * np.sin(2 * np.pi * ph) ** 2
+    assert ke.v_max == P["clutch_v_max"]
+    # the record's own samples, nothing averaged or interpolated
+    i0 = int(np.searchsorted(res.t, ke.meta["t0"]))
+    win = slice(i0, i0 + ke.force.size)
+    assert ke.duration == pytest.approx(res.t[win][-1] - res.t[win][0])
+    assert np.array_equal(ke.force, res.y("force_KE_r")[win])
     unit = {u.name: u for u in mtu.CLUTCH}["KE"]
-    expect = mtu.length_change(unit, (0.4 * np.cos(2 * np.pi * ph), knee, 0.1 * np.sin(2 * np.pi * ph)), P)
-    # heel strikes are found to within a sample (5 ms): <= 1 mm here; a wrong joint or arm would
-    # be off by the whole 10 mm range of the signal
-    assert np.allclose(ke.length_change, expect, atol=1e-3)
-    assert ke.force.max() == pytest.approx(300.0, rel=5e-3)  # KE is the third clutch unit: 200 + 2 * 50 N
-    assert ke.meta["distance"] == pytest.approx(1.3 * ke.duration, rel=1e-9)
-    for c in cycles.values():  # our isometric energy is the walker's accumulated one
-        assert isometric_energy(c) == pytest.approx(c.meta["energy_walker_J"], rel=2e-2)
+    angles = (res.x("hip_r")[win], res.x("knee_r")[win], res.x("ankle_r")[win])
+    assert np.allclose(ke.length_change, mtu.length_change(unit, angles, P), atol=1e-15)
+    loaded = ke.force > 0
+    assert ke.force[0] == 0 and ke.force[-1] == 0 and loaded.sum() > 30
+    assert np.allclose((ke.length_change - ke.lock)[loaded], ke.force[loaded] / ke.k_given, rtol=1e-12)
+    assert ke.meta["distance"] == pytest.approx(1.3 * ke.meta["stride_time"], rel=1e-9)
+    assert ke.meta["slipped_samples"] == 0
+    for c in cycles.values():  # our isometric energy per stride is the walker's accumulated one
+        assert isometric_energy(c) == pytest.approx(c.meta["energy_walker_J"], rel=2e-3)
+        assert isometric_point(c)["violation"] < 1e-9
+
+
+def test_stiffness_table_of_a_record():
+    res, _, _ = _fake_walk()
+    cycles = cycles_from_simulation(res, leg="r")
     tab = stiffness_table(cycles, cot_total=0.35, body_mass=80.0, distance=1.3)
     rows = tab["rows"]
     assert [r.unit for r in rows] == list(CLUTCH_UNITS)
     for r in rows:
         assert r.success, (r.unit, r.status)
-        assert r.cot_ratio > 0 and r.stiffness_ratio > 0  # forces not spring-like here
-        assert r.iterations < MAX_ITER * len(r.starts) and r.solve_time_s >= 0.0
-        assert set(r.row()) >= {"unit", "stiffness_ratio", "cot_ratio", "iterations", "status", "solve_time_s"}
+        assert r.episodes == 3 and r.iso_violation < 1e-9
+        assert r.cot_ratio <= 1.0 + DEFECT_TOL and r.defect is None
+        assert r.iterations < MAX_ITER * len(r.sides) and r.solve_time_s >= 0.0
+        assert set(r.row()) >= {"unit", "stiffness_ratio", "cot_ratio", "ridge", "side_gap", "defect", "iterations",
+                                "status", "solve_time_s"}
     d_e = sum(r.energy_opt_J - r.energy_iso_J for r in rows)
     assert tab["cot_reestimated"] == pytest.approx(0.35 + 2 * d_e / (80.0 * 9.81 * 1.3))
     assert markdown(rows).count("\n") == len(rows) + 1
@@ -363,7 +516,7 @@ def test_table_from_simulation_reestimates_the_walker_cot():
     from eom.params import total_mass
 
     res, P, _ = _fake_walk()
-    tab = table_from_simulation(res, n=N)
+    tab = table_from_simulation(res)
     assert tab["strides"] == 3 and len(tab["rows"]) == 6
     span = cycles_from_simulation(res)["KE"].meta["stride_span"]
     e = sum(np.interp(span[1], res.t, v) - np.interp(span[0], res.t, v) for k, v in res._x.items()
@@ -377,13 +530,66 @@ def test_table_from_simulation_reestimates_the_walker_cot():
 def test_extraction_uses_a_single_stride_and_rejects_none():
     res, _, _ = _fake_walk(n_strides=1)
     cycles = cycles_from_simulation(res, units=("KE",))
-    assert cycles["KE"].meta["strides"] == 1
+    assert cycles["KE"].meta["strides"] == 1 and cycles["KE"].meta["episodes"] == 1
     few = _FakeResult(res.t[:100], res.p, {k: v[:100] for k, v in res._x.items()},
                       {k: v[:100] for k, v in res._y.items()})
     with pytest.raises(ValueError, match="no complete stride"):
         cycles_from_simulation(few)
     with pytest.raises(ValueError, match="leg"):
         cycles_from_simulation(res, leg="x")
+    no_lock = _FakeResult(res.t, res.p, {k: v for k, v in res._x.items() if not k.startswith("clutch_lock")},
+                          res._y)
+    with pytest.raises(ValueError, match="clutch_lock_KE_r"):
+        cycles_from_simulation(no_lock, units=("KE",))
+
+
+def test_episodes_cut_by_the_record_ends_drop_their_strides():
+    """Episodes that straddle heel strike (engaged 0.11 s before it) cut by the record's start
+    and end: the heel strikes they could reach are not used, so every counted episode is
+    complete.  Four strides, heel strikes at 0.1, 1.2, 2.3, 3.4 s, the record cut 50 ms after
+    the last: the first (0.1 s, reached by the episode begun before the record) and the last two
+    (reached by the episode cut at the end) go, one stride and its episode remain."""
+    res, _, stride = _fake_walk(n_strides=4, engage=(-0.1,))
+    m = int(np.searchsorted(res.t, 0.1 + 3 * stride + 0.05))
+    cut = _FakeResult(res.t[:m], res.p, {k: v[:m] for k, v in res._x.items()}, {k: v[:m] for k, v in res._y.items()})
+    assert res.y("force_KE_r")[0] > 0 and res.y("force_KE_r")[m - 1] > 0
+    ke = cycles_from_simulation(cut, units=("KE",))["KE"]
+    assert ke.meta["strides"] == 1 and ke.meta["episodes"] == 1
+    assert ke.meta["stride_span"] == pytest.approx((0.1 + stride, 0.1 + 2 * stride), abs=0.006)
+    assert ke.force[0] == 0 and ke.force[-1] == 0
+
+
+def test_real_participant_isometric_point_is_feasible():
+    """WBDS01's committed optimum walked 6 s by today's walker: in every unit's record the force
+    is the recorded lock's spring force, the isometric point is feasible (violation at rounding
+    level) and costs E_iso (smoothed: ISO_RATIO E_iso); AKP (the unit the old mean-cycle solve found infeasible)
+    re-optimises at or below it."""
+    from pathlib import Path
+
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+    from studies.common import body_vector
+
+    p = load_params(Path(__file__).resolve().parents[1] / "results" / "WBDS01" / "optimum.json",
+                    body_vector("WBDS01"))
+    res = simulate(p, 6.0)
+    try:
+        cycles = cycles_from_simulation(res)
+    except ValueError as e:
+        pytest.skip(f"WBDS01's optimum takes no complete stride with this walker: {e}")
+    assert next(iter(cycles.values())).meta["strides"] >= 2
+    for name, cy in cycles.items():
+        loaded = cy.force >= 1e-6 * cy.f_max
+        if not loaded.any():
+            continue
+        spring = cy.k_given * (cy.length_change - cy.lock)[loaded]
+        assert np.allclose(np.minimum(spring, cy.f_max), cy.force[loaded], rtol=1e-9, atol=1e-9), name
+        iso = isometric_point(cy)
+        assert iso["violation"] < 1e-9, name
+        assert iso["cot_ratio"] == pytest.approx(ISO_RATIO, rel=1e-9), name
+    r = reoptimise_unit(cycles["AKP"])
+    assert r.success, r.status
+    assert r.iso_violation < 1e-9 and r.cot_ratio <= 1.0 + DEFECT_TOL and r.defect is None
 
 
 def test_unit_cycle_from_params_checks_unit():
@@ -400,7 +606,8 @@ def test_isometric_energy_formula():
 
 @pytest.mark.slow
 def test_on_a_real_simulation(nominal_walk):
-    """Whatever strides the current walker takes: extraction and solve run end to end."""
+    """Whatever strides the current walker takes: extraction and solve run end to end, and no
+    solve ends above the isometric point."""
     try:
         cycles = cycles_from_simulation(nominal_walk)
     except ValueError as e:
@@ -409,3 +616,4 @@ def test_on_a_real_simulation(nominal_walk):
     assert len(rows) == 6
     for r in rows:
         assert r.success or (r.stiffness_ratio is None and r.cot_ratio is None)
+        assert r.defect is None, (r.unit, r.defect)
