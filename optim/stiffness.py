@@ -47,7 +47,9 @@ Decision variables
 
 Constraints
 
-* tendon, at every loaded node: ``k (x_m + c - l_m) = F_m``, a linear tendon;
+* tendon, at every loaded node: ``k (x_m + c - l_m) = F_m``, a linear tendon (imposed as
+  ``kappa (x_m + c - l_m) = F_m / k_given``, a stretch in l_opt: a soft tendon such as KF's,
+  0.02 F_max per l_opt, is then scaled like a stiff one);
 * tendon, at every slack neighbour: ``k (x_m + c - l_m) <= 0`` -- the tendon is slack (tension
   only, as :func:`neuromech.muscle.tendon_force`), an inequality: when release falls between
   samples while the unit is still shortening, the stretch there is negative, and the fibre
@@ -175,8 +177,8 @@ SIDES: tuple[tuple[str, float, float], ...] = (("k <= k_given", KAPPA_MIN, 1.0),
 MAX_ITER = 300
 #: Ipopt statuses counted as solved.
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-#: Largest scaled constraint violation accepted in a returned solution (forces in F_max,
-#: lengths in l_opt, velocities in v_max l_opt).
+#: Largest scaled constraint violation accepted in a returned solution (tendon stretch and
+#: lengths in l_opt, CE forces in F_max, velocities in v_max l_opt).
 FEAS_TOL = 1e-6
 #: Forces below this fraction of F_max count as zero (the unit is slack there): an activation
 #: of ~1e-30 on an equality with a bound at 0 left Ipopt's multipliers unconverged.
@@ -188,6 +190,14 @@ DEFECT_TOL = 1e-3
 RIDGE_RTOL = 1e-3
 #: A side's minimum counts as off the isometric stiffness when |kappa - 1| exceeds this.
 KAPPA_TOL = 1e-3
+#: Ipopt's bound_push and bound_frac: the isometric start (kappa = 1 on a side's bound) is moved
+#: into the interior by this little only, so that it stays feasible (Ipopt's 1e-2 moved it off the
+#: tendon constraint by 1 % of the force, and one side then wandered into local infeasibility).
+START_PUSH = 1e-9
+#: Ipopt's mu_max: from the isometric start, which is feasible and near a minimum, the adaptive
+#: barrier parameter is kept this small; left free it rose to 1e-2 and pushed the iterates far
+#: away (through points where MUMPS needed repeated reallocations: 40 s for one unit, not 1 s).
+START_MU_MAX = 1e-4
 #: Tolerances of the periodicity check on the inputs: |x[-1] - x[0]| <= ATOL + RTOL * range.
 PERIODIC_RTOL, PERIODIC_ATOL = 1e-3, 1e-12
 
@@ -493,7 +503,7 @@ def _problem(cy: UnitCycle, eps: float) -> _Problem:
     kappa, c, lam, a = xv[0], xv[1], xv[2:2 + m_all], xv[2 + m_all:]
     u = ca.DM(w / hv) * (lam[ia.tolist()] - lam[ib.tolist()])  # fibre velocity at loaded nodes
     u_int = (lam[i1.tolist()] - lam[i0.tolist()]) / hv
-    g_tendon = kappa * kref * (ca.DM(gr.x) + c - lam) - ca.DM(gr.f)
+    g_tendon = kappa * (ca.DM(gr.x) + c - lam) - ca.DM(gr.f / kref)  # stretch error [l_opt] x kappa
     ce, power = _node_function(float(eps)).map(int(ld.size))(a.T, lam[ld.tolist()].T, u.T, ca.DM(gr.f[ld]).T)
     g_ce = ce.T
     e_iso = metabolics.krishnaswamy_phi(0.0) * float(np.sum(gr.f))
@@ -554,8 +564,8 @@ def isometric_energy(cycle: UnitCycle) -> float:
 
 def isometric_point(cycle: UnitCycle, *, eps: float = SMOOTH_EPS) -> dict:
     """The walker's isometric point in the re-optimisation of ``cycle`` (module docstring):
-    ``{"violation": largest scaled constraint violation (0 when feasible; forces in F_max,
-    lengths in l_opt, velocities in v_max l_opt), "cot_ratio": the NLP's (smoothed) energy
+    ``{"violation": largest scaled constraint violation (0 when feasible; tendon stretch and
+    lengths in l_opt, CE forces in F_max, velocities in v_max l_opt), "cot_ratio": the NLP's (smoothed) energy
     there / E_iso, "episodes": number of loaded episodes}``.  Raises ``ValueError`` for an
     invalid or unloaded cycle."""
     cy = validate_cycle(cycle)
@@ -576,7 +586,8 @@ def _energy_scale(cy: UnitCycle) -> float:
 def _solver(prob: _Problem, verbose: bool, max_iter: int, tol: float) -> ca.Function:
     opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": bool(verbose),
             "ipopt.sb": "yes", "ipopt.max_iter": max_iter, "ipopt.tol": tol,
-            "ipopt.mu_strategy": "adaptive"}
+            "ipopt.mu_strategy": "adaptive", "ipopt.bound_push": START_PUSH, "ipopt.bound_frac": START_PUSH,
+            "ipopt.mu_max": START_MU_MAX}
     return ca.nlpsol("stiffness_reopt", "ipopt", prob.nlp, opts)
 
 
@@ -767,17 +778,26 @@ def _recorded(res, kind: str, name: str, m: int | None = None) -> np.ndarray:
     return v if m is None else v[:m]
 
 
-def _stride_window(t: np.ndarray, hs: np.ndarray, runs: Sequence[Sequence[np.ndarray]]) -> np.ndarray:
-    """The heel strikes that bound the analysed strides: those no episode straddling the
-    record's first or last sample can reach (so that every counted episode is complete)."""
+def _centroid(t: np.ndarray, force: np.ndarray, run: np.ndarray) -> float:
+    """Force-weighted mean time [s] of an episode."""
+    return float(np.sum(t[run] * force[run]) / np.sum(force[run]))
+
+
+def _stride_window(t: np.ndarray, hs: np.ndarray, forces: Sequence[np.ndarray],
+                   runs: Sequence[Sequence[np.ndarray]]) -> np.ndarray:
+    """The heel strikes that bound the analysed strides, such that no episode touching the
+    record's first or last sample is counted (it has no slack sample there; the one at the end is
+    cut): the first heel strike after the centroid of an episode loaded at the start, and none at
+    or after the centroid of the part recorded of an episode loaded at the end (its full centroid
+    is later)."""
     lo, hi = -math.inf, math.inf
-    for unit_runs in runs:
+    for force, unit_runs in zip(forces, runs):
         for r in unit_runs:
             if r[0] == 0:
-                lo = max(lo, t[r[-1]])
+                lo = max(lo, _centroid(t, force, r))
             if r[-1] == t.size - 1:
-                hi = min(hi, t[r[0]])
-    return hs[(hs > lo) & (hs < hi)]
+                hi = min(hi, _centroid(t, force, r))
+    return hs[(hs > lo) & (hs <= hi)]
 
 
 def cycles_from_simulation(res, *, leg: str = "r", threshold: float | None = None, min_swing: float = MIN_SWING,
@@ -792,8 +812,9 @@ def cycles_from_simulation(res, *, leg: str = "r", threshold: float | None = Non
     record up to its first non-finite sample; every complete stride is used, however few.  An
     episode (a run of samples where ``force_<unit>_<leg> >= FORCE_EPS F_max``) belongs to the
     analysed strides when its force-weighted mean time lies between the first and the last heel
-    strike, so it counts once wherever its engagement falls; heel strikes that an episode cut by
-    the record's start or end could reach are not used.  A unit's record runs from the slack
+    strike, so it counts once wherever its engagement falls; heel strikes are dropped so that an
+    episode loaded at the record's first or last sample (no slack sample there; cut at the end)
+    is not counted.  A unit's record runs from the slack
     sample before its first episode to the one after its last.  The length change is
     :func:`neuromech.mtu.length_change` of the recorded joint angles, the lock the recorded
     ``clutch_lock_<unit>_<leg>`` (at every loaded sample the force is ``k (dl - lock)``, capped).
@@ -833,7 +854,7 @@ def cycles_from_simulation(res, *, leg: str = "r", threshold: float | None = Non
     hs = np.asarray(detect_events(t, sig["heel"], sig["ball"], thr, min_swing).heel_strike, float) \
         if t.size >= 2 else np.empty(0)
     runs = {name: _runs(sig[name] >= FORCE_EPS * P[f"{name}_f_max"]) for name in units}
-    hs = _stride_window(t, hs, list(runs.values()))
+    hs = _stride_window(t, hs, [sig[name] for name in units], [runs[name] for name in units])
     if hs.size < 2:
         raise ValueError(f"simulation: fewer than two heel strikes of leg {leg!r} "
                          f"({hs.size} in {t[-1] if t.size else 0.0:.2f} s), so no complete stride")
@@ -849,8 +870,7 @@ def cycles_from_simulation(res, *, leg: str = "r", threshold: float | None = Non
     for name in units:
         f_max = P[f"{name}_f_max"]
         force = sig[name]
-        kept = [r for r in runs[name]
-                if span[0] <= float(np.sum(t[r] * force[r]) / np.sum(force[r])) < span[1]]
+        kept = [r for r in runs[name] if span[0] <= _centroid(t, force, r) < span[1]]
         if kept:
             win = np.arange(kept[0][0] - 1, kept[-1][-1] + 2)
             f_win = force[win].copy()

@@ -2,9 +2,12 @@
 clutch-spring unit of each participant's optimum (Section IV-B; :mod:`optim.stiffness`).
 
 Writes ``table4_stiffness`` (per unit: stiffness ratio and COT-contribution ratio, mean ± SD over
-participants, beside the paper's ranges), ``table4_units`` (every participant and unit with
-Ipopt's iterations, status and solve time; a failed solve shows its status and no numbers) and
-``table4_cot`` (per participant: the walker's COT and its re-estimate).
+participants, beside the paper's ranges, with the side of the stiffness change and the ridges),
+``table4_units`` (every participant and unit with both sides' cost gap, ridge, defect, the
+isometric point's constraint violation, Ipopt's iterations, status and solve time; a failed solve
+shows its status and no numbers) and ``table4_cot`` (per participant: the walker's COT and its
+re-estimate).  A unit whose ratio is above its isometric point's (a defect, not a result) or whose
+solve failed is left out of the means and named in the notes.
 
     python -m studies.table4 --results results --out OUT
 """
@@ -42,15 +45,38 @@ def solve(study: Study, e) -> tuple[dict | None, str | None]:
     return study.cached(f"table4:{e.name}", run)
 
 
+def _yes_no(v: bool | None) -> str | None:
+    return None if v is None else ("yes" if v else "no")
+
+
+def _unit_note(r) -> str | None:
+    """Why a row is not a result (failed solve, defect), else None."""
+    if not r.success:
+        return f"solve failed: {r.status}"
+    if r.defect:
+        return f"defect, not a result: {r.defect}"
+    return None
+
+
+def _direction(rows: list) -> str:
+    """``"up 5, down 3, ridge 2 (WBDS04, WBDS11)"`` over ``(participant, UnitResult)`` results."""
+    up = sum(r.stiffness_ratio > 1.0 for _, r in rows)
+    ridge = [name for name, r in rows if r.ridge]
+    text = f"k up {up}, down {len(rows) - up}"
+    return text + (f"; ridge {len(ridge)} ({', '.join(ridge)})" if ridge else "; no ridge")
+
+
 def tables(study: Study) -> list[Table]:
-    from optim.stiffness import CLUTCH_UNITS
+    from optim.stiffness import CLUTCH_UNITS, DEFECT_TOL, RIDGE_RTOL
 
     solved = {e.name: solve(study, e) for e in study.entries()}
     units = Table("table4_units", "Table IV per participant and unit (optim.stiffness)", [
         Col("unit", "unit", aggregate=False), Col("stiffness_ratio", "k ratio", ".3f"),
-        Col("cot_ratio", "COT ratio", ".3f"), Col("k_given", "k NSGA-II [N/m]", ".4g"),
-        Col("k_opt", "k re-opt [N/m]", ".4g"),
-        Col("energy_iso_J", "E_iso [J]", ".3f"), Col("energy_opt_J", "E_opt [J]", ".3f"),
+        Col("cot_ratio", "COT ratio", ".4f"), Col("side_gap", "other side's cost gap", ".2%"),
+        Col("ridge", "ridge", aggregate=False), Col("k_given", "k NSGA-II [N/m]", ".4g"),
+        Col("k_opt", "k re-opt [N/m]", ".4g"), Col("episodes", "episodes", "d"),
+        Col("energy_iso_J", "E_iso [J/stride]", ".3f"), Col("energy_opt_J", "E_opt [J/stride]", ".3f"),
+        Col("iso_violation", "isometric point's violation", ".1e"),
         Col("smoothing_change", "smoothing change", ".1e"), Col("iterations", "Ipopt iterations", "d"),
         Col("status", "Ipopt status", aggregate=False), Col("solve_time_s", "solve time [s]", ".3f")],
         aggregate=False)
@@ -58,7 +84,8 @@ def tables(study: Study) -> list[Table]:
         Col("cot_total", "walker COT [J/(N m)]", ".4f"), Col("cot_reestimated", "re-estimated COT [J/(N m)]", ".4f"),
         Col("strides", "strides", "d", aggregate=False), Col("stride_time", "stride time [s]", ".3f"),
         Col("solve_s", "wall time [s]", ".2f")])
-    per_unit: dict[str, dict[str, list]] = {u: {"stiffness_ratio": [], "cot_ratio": []} for u in CLUTCH_UNITS}
+    results: dict[str, list] = {u: [] for u in CLUTCH_UNITS}   # (participant, UnitResult) of the results
+    not_results: dict[str, list[str]] = {u: [] for u in CLUTCH_UNITS}
     for name, (tab, why) in solved.items():
         if tab is None:
             units.add(name, {}, why)
@@ -66,11 +93,16 @@ def tables(study: Study) -> list[Table]:
             continue
         for r in tab["rows"]:
             row = r.row()
-            units.add(name, {k: row.get(k) for k in (c.key for c in units.columns)},
-                      None if r.success else f"solve failed: {r.status}")
-            for k in ("stiffness_ratio", "cot_ratio"):
-                per_unit[r.unit][k].append(row.get(k) if r.success else None)
-        note = None if tab["cot_reestimated"] is not None else "re-estimate n/a: a unit's solve failed or no COT"
+            values = {k: row.get(k) for k in (c.key for c in units.columns)}
+            values["ridge"] = _yes_no(r.ridge)
+            note = _unit_note(r)
+            units.add(name, values, note)
+            if note is None:
+                results[r.unit].append((name, r))
+            else:
+                not_results[r.unit].append(f"{name}: {note}")
+        note = None if tab["cot_reestimated"] is not None else \
+            "re-estimate n/a: a unit's solve failed or is a defect, or no COT"
         cot.add(name, {"cot_total": tab["cot_total"], "cot_reestimated": tab["cot_reestimated"],
                        "strides": tab["strides"], "stride_time": tab["stride_time"], "solve_s": tab.get("wall_s")},
                 note)
@@ -80,28 +112,34 @@ def tables(study: Study) -> list[Table]:
     walking = sum(e.walks for e in study.entries())
     head = (f"{walking} of {len(study.participants)} participants' optima walk the {study.duration:g} s "
             "re-simulation; the others are n/a.")
+    method = ("Data: every loaded episode of the right leg's clutch unit over the analysed strides, each relative "
+              "to its clutch's lock (nothing averaged); energies per stride.  Two Ipopt solves per unit, with "
+              "k <= k_given and k >= k_given, both from the isometric point (walker's stiffness, fibre at l_opt), "
+              f"the cheaper kept.  Ridge: both are minima off k_given within {RIDGE_RTOL:.1%} of each other's "
+              "cost, so the direction of the stiffness ratio is not a finding.  A COT ratio above "
+              f"1 + {DEFECT_TOL:g} is a defect, not a result (optim.stiffness).")
     cot.notes = [head, "Re-estimate: the walker's COT with each unit's isometric energy replaced by its re-optimised "
                        "one, on both legs (optim.stiffness.stiffness_table)."]
-    units.notes = [head]
+    units.notes = [head, method]
     lo_k, hi_k = reference.PAPER_TABLE4["stiffness_ratio"]
     lo_c, hi_c = reference.PAPER_TABLE4["cot_ratio"]
     summary = Table("table4_stiffness", TITLE, [
         Col("stiffness_ratio", "stiffness ratio (re-opt / NSGA-II)"), Col("cot_ratio", "COT-contribution ratio"),
+        Col("direction", "side of k_given"),
         Col("paper_stiffness", "paper: stiffness ratio"), Col("paper_cot", "paper: COT ratio")],
         label_header="unit", aggregate=False)
     for u in CLUTCH_UNITS:
         cells = {}
         for k in ("stiffness_ratio", "cot_ratio"):
-            vals = per_unit[u][k]
-            m, s, n = mean_sd(vals)
-            cells[k] = fmt_mean_sd(m, s, n, ".3f")
+            m, s, n = mean_sd([getattr(r, k) for _, r in results[u]])
+            cells[k] = fmt_mean_sd(m, s, n, ".3f" if k == "stiffness_ratio" else ".4f")
+        cells["direction"] = _direction(results[u]) if results[u] else None
         cells.update(paper_stiffness=f"{lo_k:g}-{hi_k:g} over the six units", paper_cot=f"{lo_c:g}-{hi_c:g}")
-        failed = sum(v is None for v in per_unit[u]["stiffness_ratio"])
-        summary.add(u, cells, f"{failed} solve(s) failed (table4_units)" if failed else None)
+        summary.add(u, cells, "; ".join(not_results[u]) or None)
     summary.notes = [head, "Per unit: mean ± SD over participants of the re-optimised over the NSGA-II stiffness, and "
                            "of the re-optimised over the isometric metabolic energy (= ratio of the unit's COT "
-                           "contributions); right leg's mean gait cycle; direct collocation with Ipopt "
-                           "(optim.stiffness; smoothing of f_V and phi at v = 0 changes the energy by < 1 %).",
+                           "contributions); direct collocation with Ipopt (optim.stiffness; smoothing of f_V and phi "
+                           "at v = 0 changes the energy by < 1 %).", method,
                      "Paper: the six units' ranges (per-unit values not recovered), participant 1 only."]
     return [summary, units, cot]
 

@@ -543,19 +543,21 @@ def test_extraction_uses_a_single_stride_and_rejects_none():
         cycles_from_simulation(no_lock, units=("KE",))
 
 
-def test_episodes_cut_by_the_record_ends_drop_their_strides():
-    """Episodes that straddle heel strike (engaged 0.11 s before it) cut by the record's start
-    and end: the heel strikes they could reach are not used, so every counted episode is
-    complete.  Four strides, heel strikes at 0.1, 1.2, 2.3, 3.4 s, the record cut 50 ms after
-    the last: the first (0.1 s, reached by the episode begun before the record) and the last two
-    (reached by the episode cut at the end) go, one stride and its episode remain."""
+@pytest.mark.parametrize("after, strides", [(0.10, 2), (0.02, 1)])
+def test_episodes_at_the_record_ends_are_not_counted(after, strides):
+    """Episodes straddling heel strike (engaged 0.11 s before it, 0.33 s long); four strides,
+    heel strikes at 0.1, 1.2, 2.3, 3.4 s, the record cut ``after`` s after the last.  The episode
+    loaded at the record's start has its centroid at 0.155 s, so the strides begin at 1.2 s.  The
+    one cut at the end began at 3.29 s: cut 0.10 s after 3.4 s, its recorded part's centroid is
+    past 3.4 s and that heel strike ends the strides (two, each with its episode); cut 0.02 s
+    after, the centroid is before it, so 3.4 s is dropped too (one stride)."""
     res, _, stride = _fake_walk(n_strides=4, engage=(-0.1,))
-    m = int(np.searchsorted(res.t, 0.1 + 3 * stride + 0.05))
+    m = int(np.searchsorted(res.t, 0.1 + 3 * stride + after))
     cut = _FakeResult(res.t[:m], res.p, {k: v[:m] for k, v in res._x.items()}, {k: v[:m] for k, v in res._y.items()})
     assert res.y("force_KE_r")[0] > 0 and res.y("force_KE_r")[m - 1] > 0
     ke = cycles_from_simulation(cut, units=("KE",))["KE"]
-    assert ke.meta["strides"] == 1 and ke.meta["episodes"] == 1
-    assert ke.meta["stride_span"] == pytest.approx((0.1 + stride, 0.1 + 2 * stride), abs=0.006)
+    assert ke.meta["strides"] == strides and ke.meta["episodes"] == strides
+    assert ke.meta["stride_span"] == pytest.approx((0.1 + stride, 0.1 + (1 + strides) * stride), abs=0.006)
     assert ke.force[0] == 0 and ke.force[-1] == 0
 
 
