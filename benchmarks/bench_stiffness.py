@@ -5,11 +5,13 @@ clutch unit and in total for 6 units x 9 participants, on synthetic mean gait cy
 
 Synthetic cycles (the walker does not walk steadily yet): each unit carries a force bump in
 its engagement window of the paper's state machines (Fig. 2), of the size of the moment change
-that set its nominal stiffness (``STIFFNESS_ESTIMATES`` in neuromech/params.py), scaled by a
-participant's body mass; the MTU takes the force up with the unit's given stiffness and gives
+of its stiffness estimate (``STIFFNESS_ESTIMATES`` in neuromech/params.py), scaled by a
+participant's body mass; the MTU takes the force up with the estimate's stiffness and gives
 it back with a random 0.9-1.15 times that (a small force-length loop, as a mean over unsteady
 strides has), and moves freely, slack, in the rest of the cycle.  Stride times 1.0-1.2 s.
-The solver is built once per grid size (reported separately) and reused for every unit.
+The NLP is built per unit (its nodes are the unit's episodes; build time reported separately);
+a loop whose unit does net positive work costs more than the isometric point, which the solver
+reports as a defect (counted).  The walker's records are timed by ``python -m studies.table4``.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ def synthetic_cycle(unit: str, P: dict, mass: float, duration: float, rng: np.ra
     dm, dth, r, _ = STIFFNESS_ESTIMATES[unit]
     a, b = WINDOWS[unit]
     s = np.linspace(0.0, 1.0, n)
-    k = P[f"{unit}_k"]
+    k = dm / (r * r * dth)  # the estimate's stiffness, not the tuned one (nominal KF_k would stretch 4 m)
     peak = dm / r * mass / 80.0 * rng.uniform(0.8, 1.2)
     skew = rng.uniform(-0.3, 0.3)
     x = np.clip((s - a) / (b - a), 0.0, 1.0)
@@ -49,7 +51,7 @@ def synthetic_cycle(unit: str, P: dict, mass: float, duration: float, rng: np.ra
     dl = np.where(inside, dl, np.where(s >= b, slack, np.where(s <= a, slack, dl)))
     dl[force == 0] = slack[force == 0]
     dl[-1], force[-1] = dl[0], force[0]
-    return unit_cycle_from_params(unit, dl, force, duration, P)
+    return unit_cycle_from_params(unit, dl, force, duration, dict(P, **{f"{unit}_k": k}))
 
 
 def _sd(v) -> float:
@@ -70,10 +72,6 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     participants = [(rng.uniform(60.0, 95.0), rng.uniform(1.0, 1.2)) for _ in range(args.participants)]
 
-    t0 = time.perf_counter()
-    stiffness._build(args.n - 1, stiffness.SMOOTH_EPS, False, stiffness.MAX_ITER, 1e-9)
-    build = time.perf_counter() - t0
-
     rows = []
     t_all = time.perf_counter()
     for j, (mass, dur) in enumerate(participants):
@@ -85,13 +83,17 @@ def main() -> None:
     times = [r.solve_time_s for _, r in rows]
     iters = [r.iterations for _, r in rows]
     ok = [r for _, r in rows if r.success]
-    print(f"grid: {args.n} samples per cycle ({args.n - 1} intervals, {2 * (args.n - 1) + 2} NLP variables)")
-    print(f"build NLP + Ipopt solver once: {build:.3f} s")
+    builds = [r.build_time_s for _, r in rows]
+    print(f"grid: {args.n} samples per cycle")
+    print(f"build NLP + Ipopt solver per unit: median {statistics.median(builds) * 1e3:.1f} ms, "
+          f"max {max(builds) * 1e3:.1f} ms")
     print(f"{len(rows)} units ({args.participants} participants x 6): {len(ok)} solved, "
           f"{len(rows) - len(ok)} failed {sorted({r.status for _, r in rows if not r.success})}")
     print(f"Ipopt solve time per unit: median {statistics.median(times) * 1e3:.1f} ms, "
           f"max {max(times) * 1e3:.1f} ms (target < 5 s)")
-    print(f"iterations per unit: median {statistics.median(iters):.0f}, max {max(iters)}")
+    print(f"iterations per unit (both sides): median {statistics.median(iters):.0f}, max {max(iters)}")
+    print(f"defects (COT ratio above the isometric point's): {sum(r.defect is not None for r in ok)}, "
+          f"ridges: {sum(bool(r.ridge) for r in ok)}")
     print(f"total for {len(rows)} units: {sum(times):.2f} s in Ipopt, {wall:.2f} s wall "
           "(incl. input checks, initial guesses, exact-curve re-evaluation)")
     print()
