@@ -57,10 +57,17 @@ Constraints
 * contractile element, at every loaded node: ``a_m F_max f_L(l_m) f_V(u_m) = F_m``
   (:func:`neuromech.muscle.force_length`, :func:`neuromech.muscle.force_velocity`; F_max,
   l_opt of the unit, ``clutch_v_max``, from :mod:`neuromech.params`), with the fibre velocity
-  ``u_m`` [v_max l_opt] from loaded samples only: the central difference where both
-  neighbours are loaded, the one-sided difference to the loaded neighbour at an episode's first
-  and last sample, zero in an episode of one sample.  (Within an episode the tendon equality
-  fixes ``l`` by ``k`` and ``c``, so the central difference has no free odd-even mode.)
+  ``u_m`` [v_max l_opt] the three-point derivative through the node's neighbours in its
+  episode: the loaded samples before and after it, and at an episode's ends the instant at
+  which the force vanishes, where the tendon is at rest and so (``x = 0`` in the lock-relative
+  coordinate) the fibre is at ``c``; that instant is where ``x``, linear between the slack
+  neighbour and the loaded sample, crosses 0 (:func:`_velocity_stencil`).  Inside an episode
+  this is the central difference.  The free fibre at a slack sample never enters a loaded
+  node's velocity or energy: left to it, the fibre could lengthen at the cheapest speed there.
+  Nor do one-sided differences at an episode's ends: over an episode of two samples they give
+  both samples the velocity of the rise (or the fall) alone, and a rising two-sample spike cost
+  0.33 E_iso at the stiffness bound.  (Within an episode the tendon equality fixes ``l`` by
+  ``k`` and ``c``, so the central difference has no free odd-even mode.)
 * fibre speed on every interval between nodes of one episode (slack neighbours included):
   ``-v_max l_opt <= v <= U_MAX v_max l_opt`` (shortening: the Hill curve's domain; lengthening:
   a loose bound, :data:`U_MAX` = 5, where Aubert's branch is on its plateau).
@@ -96,6 +103,8 @@ either side, so the stiffness is re-optimised twice from the isometric point, on
 :attr:`UnitResult.side_gap` is the relative cost difference of the two; where both are minima
 off ``kappa = 1`` and their costs differ by less than :data:`RIDGE_RTOL` (0.1 %),
 :attr:`UnitResult.ridge` says so: the direction of the stiffness ratio is then not a finding.
+A kept stiffness ratio at its side's outer bound (``KAPPA_MIN`` or ``KAPPA_MAX``) is flagged in
+:attr:`UnitResult.k_at_bound`: a limit of the NLP, not an optimum.
 
 The tendon rest length
 ~~~~~~~~~~~~~~~~~~~~~~
@@ -266,6 +275,9 @@ class UnitResult:
     ridge: bool | None = None
     #: why the result is not a finding (COT ratio above the isometric point's), else None
     defect: str | None = None
+    #: the kept stiffness ratio is at its side's outer bound (KAPPA_MIN or KAPPA_MAX): a limit of
+    #: the NLP, not an optimum
+    k_at_bound: bool | None = None
     episodes: int | None = None  #: loaded episodes in the data
     fibre_length: np.ndarray | None = field(default=None, repr=False)  #: l_ce per sample [m], NaN where slack
     fibre_velocity: np.ndarray | None = field(default=None, repr=False)  #: per sample [m/s], NaN where slack
@@ -453,18 +465,53 @@ def _grid(cy: UnitCycle) -> _Grid:
     return _Grid(s, x, f, ld, np.asarray(prev, dtype=int), np.asarray(nxt, dtype=int), len(runs), n_samples)
 
 
-def _velocity_stencil(gr: _Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(ia, ib, w)`` with the velocity at loaded node ``m`` (in units of ``1/hv``) equal to
-    ``w (l[ia] - l[ib])``: central where both neighbours are loaded, one-sided to the loaded
-    one at an episode's ends, zero without a loaded neighbour (loaded samples only)."""
+@dataclass(frozen=True)
+class _Stencil:
+    """Fibre velocity at the loaded nodes ``m``:
+    ``u = (wb l[ib] + wl l[m] + wa l[ia] + wc c) / (h v_max)`` [v_max l_opt]."""
+
+    m: np.ndarray
+    ib: np.ndarray
+    wb: np.ndarray
+    wl: np.ndarray
+    ia: np.ndarray
+    wa: np.ndarray
+    wc: np.ndarray
+
+    def velocity(self, lam, c, hv: float):
+        """``u`` for fibre lengths ``lam`` and offset ``c`` (NumPy values or CasADi MX)."""
+        if isinstance(lam, ca.MX):
+            pick, w = (lambda i: lam[i.tolist()]), (lambda v: ca.DM(v / hv))
+        else:
+            pick, w = (lambda i: lam[i]), (lambda v: v / hv)
+        return (w(self.wb) * pick(self.ib) + w(self.wl) * pick(self.m) + w(self.wa) * pick(self.ia)
+                + w(self.wc) * c)
+
+
+#: Smallest distance [h] from a loaded sample to the zero-force instant next to it.
+MIN_GAP = 1e-3
+
+
+def _velocity_stencil(gr: _Grid) -> _Stencil:
+    """The three-point derivative at every loaded node through its two neighbours: the loaded
+    sample before and after it where there is one, else the instant at which the force vanishes,
+    where the tendon is at rest and, in the lock-relative coordinate (``x = 0`` there), the fibre
+    is at ``c``.  That instant is where ``x``, linear between the slack neighbour and the loaded
+    sample, crosses 0 (at the slack sample if it does not cross).  Uniform spacing gives the
+    central difference; a loaded node's energy never draws on the free fibre at a slack sample."""
     m = np.flatnonzero(gr.loaded)
     p, q = gr.prev[m], gr.next[m]
     pl = (p >= 0) & gr.loaded[np.maximum(p, 0)]
     ql = (q >= 0) & gr.loaded[np.maximum(q, 0)]
-    ia = np.where(ql, q, m)
-    ib = np.where(pl, p, m)
-    w = np.where(pl & ql, 0.5, np.where(pl | ql, 1.0, 0.0))
-    return ia, ib, w
+    xm, xb, xa = gr.x[m], gr.x[np.maximum(p, 0)], gr.x[np.maximum(q, 0)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross_b = np.where((xb < 0) & (xm > 0), xb / (xb - xm), 0.0)  # from the slack sample, in h
+        cross_a = np.where((xa < 0) & (xm > 0), xm / (xm - xa), 1.0)  # from the loaded sample, in h
+    hb = np.where(pl, 1.0, np.maximum(1.0 - cross_b, MIN_GAP))
+    ha = np.where(ql, 1.0, np.maximum(cross_a, MIN_GAP))
+    wb, wl, wa = -ha / (hb * (hb + ha)), (ha - hb) / (hb * ha), hb / (ha * (hb + ha))
+    return _Stencil(m, np.where(pl, p, m), np.where(pl, wb, 0.0), wl, np.where(ql, q, m), np.where(ql, wa, 0.0),
+                    np.where(pl, 0.0, wb) + np.where(ql, 0.0, wa))
 
 
 # ----------------------------------------------------------------------------- NLP
@@ -495,13 +542,13 @@ def _problem(cy: UnitCycle, eps: float) -> _Problem:
     h = cy.duration / (cy.force.size - 1)
     hv = h * cy.v_max  # so that a velocity is (difference of lam) / hv, in v_max l_opt
     kref = cy.k_given * cy.l_opt / cy.f_max
-    ia, ib, w = _velocity_stencil(gr)
+    stencil = _velocity_stencil(gr)
     i0 = np.flatnonzero(gr.next >= 0)  # intervals (i0 -> next) inside an episode
     i1 = gr.next[i0]
 
     xv = ca.MX.sym("x", 2 + m_all + ld.size)  # kappa, c, fibre length / l_opt at the nodes, activation
     kappa, c, lam, a = xv[0], xv[1], xv[2:2 + m_all], xv[2 + m_all:]
-    u = ca.DM(w / hv) * (lam[ia.tolist()] - lam[ib.tolist()])  # fibre velocity at loaded nodes
+    u = stencil.velocity(lam, c, hv)  # fibre velocity at the loaded nodes
     u_int = (lam[i1.tolist()] - lam[i0.tolist()]) / hv
     g_tendon = kappa * (ca.DM(gr.x) + c - lam) - ca.DM(gr.f / kref)  # stretch error [l_opt] x kappa
     ce, power = _node_function(float(eps)).map(int(ld.size))(a.T, lam[ld.tolist()].T, u.T, ca.DM(gr.f[ld]).T)
@@ -635,6 +682,8 @@ def reoptimise_unit(cycle: UnitCycle, *, fix_k: bool = False, eps: float = SMOOT
     _fill_solution(res, prob, best["_x"], scale, e_iso)
     if not fix_k:
         res.side_gap, res.ridge = _ridge(runs)
+    outer = [b for b in best["kappa_bounds"] if b != 1.0]  # the side's bound away from k_given
+    res.k_at_bound = bool(outer and abs(res.stiffness_ratio - outer[0]) <= KAPPA_TOL * outer[0])
     if res.cot_ratio > 1.0 + DEFECT_TOL:
         why = (f"the isometric point violates the constraints by {iso_viol:.2g}: the data are not a spring's"
                if iso_viol > FEAS_TOL else "the isometric point is feasible: the solve did not descend from it")
@@ -683,8 +732,7 @@ def _fill_solution(res: UnitResult, prob: _Problem, x: np.ndarray, scale: float,
     m_all, ld = gr.sample.size, np.flatnonzero(gr.loaded)
     kappa, c = x[0], x[1]
     lam, a = x[2:2 + m_all], x[2 + m_all:]
-    ia, ib, w = _velocity_stencil(gr)
-    u = w * (lam[ia] - lam[ib]) / prob.hv
+    u = _velocity_stencil(gr).velocity(lam, c, prob.hv)
     obj = float(np.asarray(prob.fg(x)[0]).ravel()[0])
     fl, fv, phi = (np.asarray(v).ravel() for v in _exact_curves().map(ld.size)(lam[ld], u))
     a_exact = gr.f[ld] / np.maximum(fl * fv, 1e-300)

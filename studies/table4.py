@@ -6,8 +6,9 @@ participants, beside the paper's ranges, with the side of the stiffness change a
 ``table4_units`` (every participant and unit with both sides' cost gap, ridge, defect, the
 isometric point's constraint violation, Ipopt's iterations, status and solve time; a failed solve
 shows its status and no numbers) and ``table4_cot`` (per participant: the walker's COT and its
-re-estimate).  A unit whose ratio is above its isometric point's (a defect, not a result) or whose
-solve failed is left out of the means and named in the notes.
+re-estimate).  A unit whose ratio is above its isometric point's (a defect, not a result), whose
+stiffness ratio ends at the NLP's bound or whose solve failed is left out of the means and named
+in the notes.
 
     python -m studies.table4 --results results --out OUT
 """
@@ -50,11 +51,16 @@ def _yes_no(v: bool | None) -> str | None:
 
 
 def _unit_note(r) -> str | None:
-    """Why a row is not a result (failed solve, defect), else None."""
+    """Why a row is not a result (failed solve, defect, stiffness at the NLP's bound), else None."""
+    from optim.stiffness import KAPPA_MAX, KAPPA_MIN
+
     if not r.success:
         return f"solve failed: {r.status}"
     if r.defect:
         return f"defect, not a result: {r.defect}"
+    if r.k_at_bound:
+        return (f"not a result: stiffness ratio at the NLP's bound ({KAPPA_MIN:g}-{KAPPA_MAX:g}); "
+                f"{r.episodes} episodes of {r.energy_iso_J:.3g} J/stride in all")
     return None
 
 
@@ -117,7 +123,8 @@ def tables(study: Study) -> list[Table]:
               "k <= k_given and k >= k_given, both from the isometric point (walker's stiffness, fibre at l_opt), "
               f"the cheaper kept.  Ridge: both are minima off k_given within {RIDGE_RTOL:.1%} of each other's "
               "cost, so the direction of the stiffness ratio is not a finding.  A COT ratio above "
-              f"1 + {DEFECT_TOL:g} is a defect, not a result (optim.stiffness).")
+              f"1 + {DEFECT_TOL:g} is a defect, not a result, and so is a stiffness ratio at the NLP's bound "
+              "(optim.stiffness).")
     cot.notes = [head, "Re-estimate: the walker's COT with each unit's isometric energy replaced by its re-optimised "
                        "one, on both legs (optim.stiffness.stiffness_table)."]
     units.notes = [head, method]

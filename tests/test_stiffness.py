@@ -242,6 +242,34 @@ def test_record_of_strides_is_spring_consistent_where_their_mean_is_not():
     assert isometric_point(dataclasses.replace(rec, lock=None))["violation"] > 1e-3
 
 
+def test_short_episode_velocity_uses_the_zero_force_instants():
+    """An episode of two samples (force rising, 40 then 80 N): the fibre velocity at its samples is
+    taken through the instants where the force vanishes (tendon at rest), not one-sided to the
+    other sample -- which made the fibre lengthen at both and cost 0.33 of the isometric energy at
+    the stiffness bound 20.  The isometric point is still exact."""
+    force = np.zeros(N)
+    force[30:32] = (40.0, 80.0)
+    cy = UnitCycle("KE", force / K0, force, T, K0, FMAX, LOPT, VMAX)
+    assert isometric_point(cy)["violation"] < 1e-12
+    assert isometric_point(cy)["cot_ratio"] == pytest.approx(ISO_RATIO, rel=1e-9)
+    r = reoptimise_unit(cy)
+    assert r.success and r.episodes == 1
+    assert r.k_at_bound is False and 0.9 < r.cot_ratio <= 1.0 + DEFECT_TOL
+
+
+def test_stiffness_at_a_side_bound_is_flagged(monkeypatch):
+    """The spring bump's minima are at about 0.98 and 1.02; with the sides narrowed to 0.995-1.005
+    they are cut off at the bounds, and the kept stiffness is flagged as the NLP's limit."""
+    import optim.stiffness as st
+
+    free = st.reoptimise_unit(spring_cycle())
+    assert free.k_at_bound is False and abs(free.stiffness_ratio - 1.0) > 0.01
+    monkeypatch.setattr(st, "SIDES", (("k <= k_given", 0.995, 1.0), ("k >= k_given", 1.0, 1.005)))
+    r = st.reoptimise_unit(spring_cycle())
+    assert r.success and r.k_at_bound is True
+    assert min(abs(r.stiffness_ratio - 0.995), abs(r.stiffness_ratio - 1.005)) < 1e-6
+
+
 # ----------------------------------------------------------------------------- data no spring produces
 
 
