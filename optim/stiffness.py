@@ -91,15 +91,21 @@ For data a spring reproduces -- every episode of the walker's -- the **isometric
 feasible: the walker's own stiffness (``kappa = 1``), the fibre fixed at ``l_opt`` at every
 loaded node (``c = l_opt``), at a slack neighbour where it is or, should the unit already be
 longer than its lock there, as much longer, activation ``F / (F_max f_L f_V(0))``.  With the
-exact curves it costs exactly ``E_iso`` (with the smoothing below, ``E_iso / f_V(0)``,
-0.99933 E_iso).  :func:`isometric_point` builds it and reports its constraint violation and
-cost.  Every solve starts from it, so an optimum above it means a defect (of the data or of
-the solve), not a finding: a COT ratio above ``1 + DEFECT_TOL`` is reported in
-:attr:`UnitResult.defect` and kept out of the tables' means.
+exact curves it costs exactly ``E_iso`` (with the smoothing below, 0.99934 E_iso: ``f_V(0)`` is
+raised by 6.7e-4).  :func:`isometric_point` builds it and reports its constraint violation and
+cost.  Every solve starts from it or from a point no dearer (below), so an optimum above it
+means a defect (of the data or of the solve), not a finding: a COT ratio above
+``1 + DEFECT_TOL`` is reported in :attr:`UnitResult.defect` and kept out of the tables' means.
 
 The cost has a ridge at the isometric stiffness (see "Finding" below) with a local minimum on
-either side, so the stiffness is re-optimised twice from the isometric point, once with
-``kappa <= 1`` and once with ``kappa >= 1`` (:attr:`UnitResult.sides`), and the cheaper is kept.
+either side, so the stiffness is re-optimised twice, once with ``kappa <= 1`` and once with
+``kappa >= 1`` (:data:`SIDES`, :attr:`UnitResult.sides`), and the cheaper is kept.  Each starts
+from the isometric point moved along the tendon line by :data:`SIDE_STEP` (1 %) into its side
+(same offset, the fibre where that tendon puts it), if that is as feasible and no dearer --
+for spring data it is cheaper, the ridge falling off both ways -- else from the isometric point
+itself: on the ridge the isometric point is a KKT point of either side's problem (the top of
+the smoothed ridge), and Ipopt stopped there (WBDS01 KE's ``kappa <= 1`` side: 0.99934 at
+``kappa = 1``, against 0.9873 at 0.968 from the stepped start).
 :attr:`UnitResult.side_gap` is the relative cost difference of the two; where both are minima
 off ``kappa = 1`` and their costs differ by less than :data:`RIDGE_RTOL` (0.1 %),
 :attr:`UnitResult.ridge` says so: the direction of the stiffness ratio is then not a finding.
@@ -181,6 +187,8 @@ KAPPA_MIN, KAPPA_MAX = 0.05, 20.0
 U_MAX = 5.0
 #: The two solves per unit, each from the isometric point: (label, kappa lower, kappa upper).
 SIDES: tuple[tuple[str, float, float], ...] = (("k <= k_given", KAPPA_MIN, 1.0), ("k >= k_given", 1.0, KAPPA_MAX))
+#: Each side's solve starts this far (in k/k_given) from the isometric point into its side.
+SIDE_STEP = 0.01
 #: Ipopt iteration limit per solve: solved units need 10-60; an infeasible one otherwise wanders
 #: for thousands (seconds) before Ipopt gives up.
 MAX_ITER = 300
@@ -531,6 +539,9 @@ class _Problem:
     ubg: np.ndarray
     x_iso: np.ndarray  #: the isometric point (see module doc)
     hv: float  #: h v_max [l_opt]
+    kref: float  #: k_given l_opt / F_max
+    stencil: _Stencil
+    eps: float
     build_time: float
 
 
@@ -563,8 +574,8 @@ def _problem(cy: UnitCycle, eps: float) -> _Problem:
     ubg = np.concatenate([np.zeros(m_all), np.zeros(ld.size), np.full(i0.size, U_MAX)])
     fg = ca.Function("stiffness_fg", [xv], [obj, g])
     x_iso = _isometric_point(gr, kref, eps)
-    return _Problem(cy, gr, {"x": xv, "f": obj, "g": g}, fg, lbx, ubx, lbg, ubg, x_iso, hv,
-                    time.perf_counter() - t0)
+    return _Problem(cy, gr, {"x": xv, "f": obj, "g": g}, fg, lbx, ubx, lbg, ubg, x_iso, hv, kref, stencil,
+                    float(eps), time.perf_counter() - t0)
 
 
 @lru_cache(maxsize=4)
@@ -588,6 +599,26 @@ def _isometric_point(gr: _Grid, kref: float, eps: float) -> np.ndarray:
     lam = np.clip(lam, muscle.L_NORM_MIN, muscle.L_NORM_MAX)
     a = np.clip(gr.f[ld] / float(ca.DM(fv_smooth(0.0, eps))), 0.0, 1.0)
     return np.concatenate([[1.0, c0], lam, a])
+
+
+def _stepped_point(prob: _Problem, kappa0: float) -> np.ndarray:
+    """The isometric point moved along the tendon line to stiffness ratio ``kappa0``: same offset,
+    the fibre where that tendon puts it at the loaded nodes (``l = x + c - F/k``; for spring data
+    ``l_opt + (1/k_given - 1/k) F``), at a slack neighbour where its loaded neighbour is or longer
+    if the tendon would be stretched, activation from the smoothed CE (at most 1)."""
+    gr = prob.grid
+    c0 = float(prob.x_iso[1])
+    lam = gr.x + c0 - gr.f / (kappa0 * prob.kref)
+    slack = np.flatnonzero(~gr.loaded)
+    beside = np.where(gr.prev[slack] >= 0, gr.prev[slack], gr.next[slack])  # the loaded neighbour
+    lam[slack] = np.maximum(lam[beside], gr.x[slack] + c0)
+    lam = np.clip(lam, muscle.L_NORM_MIN, muscle.L_NORM_MAX)
+    ld = prob.stencil.m
+    u = prob.stencil.velocity(lam, c0, prob.hv)
+    fl = np.asarray(muscle.force_length(ca.DM(lam[ld])), float).ravel()
+    fv = np.asarray(ca.DM(fv_smooth(ca.DM(u), prob.eps)), float).ravel()
+    a = np.clip(gr.f[ld] / np.maximum(fl * fv, 1e-12), 0.0, 1.0)
+    return np.concatenate([[kappa0, c0], lam, a])
 
 
 def _violation(prob: _Problem, x: np.ndarray, lbx: np.ndarray, ubx: np.ndarray) -> tuple[float, float]:
@@ -642,14 +673,16 @@ def reoptimise_unit(cycle: UnitCycle, *, fix_k: bool = False, eps: float = SMOOT
                     max_iter: int = MAX_ITER, tol: float = 1e-9) -> UnitResult:
     """Re-optimise the tendon stiffness of one clutch unit (see the module docstring).
 
-    Ipopt is started from the isometric point twice (:data:`SIDES`), with the stiffness ratio
-    bounded to ``<= 1`` and to ``>= 1`` (the cost has a ridge at the isometric stiffness with a
-    local minimum on either side), and the cheaper solution is kept; both are listed in
-    :attr:`UnitResult.sides`, :attr:`UnitResult.side_gap` is their relative cost difference and
-    :attr:`UnitResult.ridge` says whether they are two minima of (within :data:`RIDGE_RTOL`) the
-    same cost, and ``iterations`` and ``solve_time_s`` are summed
-    over them.  ``fix_k`` holds the stiffness at ``k_given`` (one solve; only offset, fibre and
-    activation are free).  A COT ratio above ``1 + DEFECT_TOL`` sets :attr:`UnitResult.defect`.
+    Ipopt is started twice (:data:`SIDES`), with the stiffness ratio bounded to ``<= 1`` and to
+    ``>= 1`` (the cost has a ridge at the isometric stiffness with a local minimum on either
+    side), each from the isometric point stepped into its side (module docstring), and the
+    cheaper solution is kept; both are listed in :attr:`UnitResult.sides`,
+    :attr:`UnitResult.side_gap` is their relative cost difference, :attr:`UnitResult.ridge` says
+    whether they are two minima of (within :data:`RIDGE_RTOL`) the same cost, and ``iterations``
+    and ``solve_time_s`` are summed over them.  ``fix_k`` holds the stiffness at ``k_given`` (one
+    solve from the isometric point; only offset, fibre and activation are free).  A COT ratio
+    above ``1 + DEFECT_TOL`` sets :attr:`UnitResult.defect`, a stiffness at a side's outer bound
+    :attr:`UnitResult.k_at_bound`.
     ``verbose`` prints Ipopt's log (quiet by default).
 
     Invalid inputs raise ``ValueError`` naming the field; if no solve succeeds, the result has
@@ -691,12 +724,28 @@ def reoptimise_unit(cycle: UnitCycle, *, fix_k: bool = False, eps: float = SMOOT
     return res
 
 
+def _side_start(prob: _Problem, k_lo: float, k_hi: float) -> tuple[np.ndarray, str]:
+    """Where a side's solve starts: the isometric point stepped by SIDE_STEP into the side
+    (:func:`_stepped_point`) when that is at least as feasible and no dearer, else the isometric
+    point itself.  On the ridge the isometric point is a KKT point of either side's problem (the
+    top of the smoothed ridge), where Ipopt may stop."""
+    iso_obj, iso_viol = _violation(prob, prob.x_iso, prob.lbx, prob.ubx)
+    if k_lo == k_hi:
+        return prob.x_iso.copy(), "isometric point"
+    kappa0 = 1.0 - SIDE_STEP if k_hi <= 1.0 else 1.0 + SIDE_STEP
+    x0 = _stepped_point(prob, min(max(kappa0, k_lo), k_hi))
+    obj, viol = _violation(prob, x0, prob.lbx, prob.ubx)
+    if viol <= max(iso_viol, FEAS_TOL) and obj <= iso_obj:
+        return x0, f"isometric point stepped to k/k_given = {x0[0]:g}"
+    return prob.x_iso.copy(), "isometric point"
+
+
 def _solve_side(prob: _Problem, solver: ca.Function, side: tuple[str, float, float], ratio_per_obj: float) -> dict:
-    """One Ipopt solve from the isometric point with ``side[1] <= kappa <= side[2]``."""
+    """One Ipopt solve with ``side[1] <= kappa <= side[2]`` from :func:`_side_start`."""
     label, k_lo, k_hi = side
     lbx, ubx = prob.lbx.copy(), prob.ubx.copy()
     lbx[0], ubx[0] = k_lo, k_hi
-    x0 = prob.x_iso.copy()
+    x0, start = _side_start(prob, k_lo, k_hi)
     x0[0] = min(max(x0[0], k_lo), k_hi)
     t0 = time.perf_counter()
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=prob.lbg, ubg=prob.ubg)
@@ -708,7 +757,7 @@ def _solve_side(prob: _Problem, solver: ca.Function, side: tuple[str, float, flo
     ok = bool(status in SOLVED and np.all(np.isfinite(x)) and viol <= FEAS_TOL)
     if status in SOLVED and not ok:
         status = f"{status} (rejected: constraint violation {viol:.2g})"
-    return dict(side=label, kappa_bounds=(k_lo, k_hi), status=status, success=ok,
+    return dict(side=label, kappa_bounds=(k_lo, k_hi), start=start, status=status, success=ok,
                 iterations=int(stats.get("iter_count", -1)), solve_time_s=dt,
                 stiffness_ratio=float(x[0]) if ok else None,
                 cot_ratio=float(sol["f"]) * ratio_per_obj if ok else None, _x=x)

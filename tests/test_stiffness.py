@@ -589,11 +589,9 @@ def test_episodes_at_the_record_ends_are_not_counted(after, strides):
     assert ke.force[0] == 0 and ke.force[-1] == 0
 
 
-def test_real_participant_isometric_point_is_feasible():
-    """WBDS01's committed optimum walked 6 s by today's walker: in every unit's record the force
-    is the recorded lock's spring force, the isometric point is feasible (violation at rounding
-    level) and costs E_iso (smoothed: ISO_RATIO E_iso); AKP (the unit the old mean-cycle solve found infeasible)
-    re-optimises at or below it."""
+def _wbds01_walk(duration=6.0):
+    """WBDS01's committed optimum walked ``duration`` s by today's walker, and its cycles (skips
+    if it takes no complete stride)."""
     from pathlib import Path
 
     from neuromech.inputs import load_params
@@ -602,11 +600,44 @@ def test_real_participant_isometric_point_is_feasible():
 
     p = load_params(Path(__file__).resolve().parents[1] / "results" / "WBDS01" / "optimum.json",
                     body_vector("WBDS01"))
-    res = simulate(p, 6.0)
+    res = simulate(p, duration)
     try:
-        cycles = cycles_from_simulation(res)
+        return res, cycles_from_simulation(res)
     except ValueError as e:
         pytest.skip(f"WBDS01's optimum takes no complete stride with this walker: {e}")
+
+
+def _reduced_oracle(cy: UnitCycle, starts=(0.9, 0.97, 1.03, 1.1)) -> tuple[float, float]:
+    """``(stiffness ratio, COT ratio)`` minimising the NLP's discretised energy directly over
+    (k, offset): the fibre at the loaded samples from the tendon, the activation from the CE,
+    the same velocity stencil (Nelder-Mead from several stiffnesses; constraints not imposed)."""
+    scipy_opt = pytest.importorskip("scipy.optimize")
+    from neuromech.muscle import force_length
+    from optim.stiffness import _grid, _velocity_stencil, validate_cycle
+
+    cy = validate_cycle(cy)
+    gr = _grid(cy)
+    st = _velocity_stencil(gr)
+    hv = cy.duration / (cy.force.size - 1) * cy.v_max
+    kref = cy.k_given * cy.l_opt / cy.f_max
+    kap, c = ca.SX.sym("k"), ca.SX.sym("c")
+    lam = ca.SX(gr.x) + c - ca.SX(gr.f) / (kap * kref)
+    u = (ca.DM(st.wb / hv) * lam[st.ib.tolist()] + ca.DM(st.wl / hv) * lam[st.m.tolist()]
+         + ca.DM(st.wa / hv) * lam[st.ia.tolist()] + ca.DM(st.wc / hv) * c)
+    a = ca.DM(gr.f[st.m]) / (force_length(lam[st.m.tolist()]) * fv_smooth(u))
+    cost = ca.Function("J", [kap, c], [ca.sum1(power_smooth(a, u)) / (0.07 * float(np.sum(gr.f)))])
+    runs = [scipy_opt.minimize(lambda z: float(cost(z[0], z[1])), [k0, 1.0], method="Nelder-Mead",
+                               options={"xatol": 1e-9, "fatol": 1e-13, "maxiter": 4000}) for k0 in starts]
+    best = min(runs, key=lambda r: r.fun)
+    return float(best.x[0]), float(best.fun)
+
+
+def test_real_participant_isometric_point_is_feasible():
+    """WBDS01's committed optimum walked 6 s by today's walker: in every unit's record the force
+    is the recorded lock's spring force, the isometric point is feasible (violation at rounding
+    level) and costs E_iso (smoothed: ISO_RATIO E_iso); AKP (the unit the old mean-cycle solve
+    found infeasible) re-optimises at or below it."""
+    _, cycles = _wbds01_walk()
     assert next(iter(cycles.values())).meta["strides"] >= 2
     for name, cy in cycles.items():
         loaded = cy.force >= 1e-6 * cy.f_max
@@ -620,6 +651,21 @@ def test_real_participant_isometric_point_is_feasible():
     r = reoptimise_unit(cycles["AKP"])
     assert r.success, r.status
     assert r.iso_violation < 1e-9 and r.cot_ratio <= 1.0 + DEFECT_TOL and r.defect is None
+
+
+@pytest.mark.parametrize("unit", ["AKP", "KE", "KHA"])
+def test_real_participant_solve_finds_the_reduced_minimum(unit):
+    """On WBDS01's 20-s record the kept solve is the minimum over (k, offset) of the same
+    discretised energy, found directly (constraints inactive there).  Started at the isometric
+    point itself, the k <= k_given side of KE stayed there (a KKT point at the top of the smoothed
+    ridge) and the kept solve was the dearer side's."""
+    _, cycles = _wbds01_walk(20.0)
+    r = reoptimise_unit(cycles[unit])
+    assert r.success, r.status
+    k, cost = _reduced_oracle(cycles[unit])
+    assert r.cot_ratio <= cost * (1 + 1e-6)
+    if not r.ridge:
+        assert r.stiffness_ratio == pytest.approx(k, rel=1e-3)
 
 
 def test_unit_cycle_from_params_checks_unit():
