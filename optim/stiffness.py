@@ -30,7 +30,7 @@ follows it, as the walker's energetics do (they charge isometric holding there t
 Problem (one unit, one leg)
 ---------------------------
 Data on the sample grid ``t_i = i h``: lock-relative length change ``x_i`` and force
-``F_i >= 0``.  A sample is *loaded* where ``F_i > FORCE_EPS F_max``; an *episode* is a run of
+``F_i >= 0``.  A sample is *loaded* where ``F_i >= FORCE_EPS F_max``; an *episode* is a run of
 loaded samples; its *slack neighbours* are the unloaded samples just before and after it.  The
 nodes of the NLP are the samples of every episode and its two slack neighbours (an always
 loaded periodic cycle is one episode that closes on itself); between episodes the tendon is
@@ -200,7 +200,8 @@ FEAS_TOL = 1e-6
 #: Forces below this fraction of F_max count as zero (the unit is slack there): an activation
 #: of ~1e-30 on an equality with a bound at 0 left Ipopt's multipliers unconverged.
 FORCE_EPS = 1e-6
-#: A COT ratio above 1 + DEFECT_TOL is a defect: every solve starts from the isometric point.
+#: A COT ratio above 1 + DEFECT_TOL is a defect: every solve starts from the isometric point or a
+#: point no dearer.
 DEFECT_TOL = 1e-3
 #: Two minima on either side of k_given whose costs differ by less than this (relative) are a
 #: ridge: the side of the better one is not a finding.

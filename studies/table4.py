@@ -37,7 +37,7 @@ def solve(study: Study, e) -> tuple[dict | None, str | None]:
         try:
             tab = table_from_simulation(e.res)
         except ValueError as exc:
-            return None, f"no mean cycle: {exc}"
+            return None, f"no record of the clutch units: {exc}"
         except RuntimeError as exc:       # CasADi/Ipopt errors other than a failed solve
             return None, f"re-optimisation failed: {exc}"
         tab["wall_s"] = time.perf_counter() - t0
