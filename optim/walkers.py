@@ -100,12 +100,12 @@ def scale_values(values: dict[str, float], p_from: np.ndarray, p_to: np.ndarray)
 def start_for(p: np.ndarray, start: str = "closest") -> tuple[dict[str, float], str]:
     """Start values for a search on the body of ``p`` and where they come from: ``"closest"``, the
     closest shipped walker scaled to the body; ``"nominal"``, the nominal set scaled to it; or a
-    parameter JSON file (its optimisation parameters, as they are)."""
+    parameter JSON file (every parameter it holds, as it is: a search sets those of its design and
+    keeps the others at the scenario's base values)."""
     from optim.problem import base_params, read_param_file
 
     if start in ("closest", "nominal"):
         walkers = shipped_walkers()
         w = closest_walker(p, walkers) if start == "closest" else walkers[0]
         return scale_values(w.values, base_params(w.body), p), f"{w.source} (found for {w.body}), scaled"
-    values = read_param_file(start)
-    return {k: v for k, v in values.items() if k in OPTIMISED}, str(start)
+    return read_param_file(start), str(start)

@@ -53,3 +53,20 @@ def test_a_scenario_stage_reads_its_design():
                          "design": {"swing_hf_GL": [0.0, 3.0]}}, None, 0)
     assert stage.design == (("swing_hf_GL", 0.0, 3.0),)
     assert "human" in TERMS
+
+
+def test_a_start_file_keeps_the_parameters_beyond_the_papers_28(tmp_path):
+    """A start JSON holding a control law's gain starts the search there (not at the table's
+    nominal), so a fit can continue a search whose design added it."""
+    import json
+
+    from neuromech.params import nominal_params
+    from optim.walkers import start_for
+
+    f = tmp_path / "start.json"
+    f.write_text(json.dumps({"hat_Kp": 3.0, "swing_hf_GL": 0.4}))
+    values, _ = start_for(nominal_params(), str(f))
+    assert values == {"hat_Kp": 3.0, "swing_hf_GL": 0.4}
+    spec = ProblemSpec(design=DESIGN)
+    x = WalkingProblem(spec).encode_params(values)
+    assert context(spec).params(x)[PARAM_INDEX["swing_hf_GL"]] == pytest.approx(0.4)
