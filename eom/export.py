@@ -20,7 +20,6 @@ Command line: ``python -m eom.export --out DIR [--basename body]`` or ``neuromec
 
 from __future__ import annotations
 
-import argparse
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -398,17 +397,22 @@ def export_cli(export, prog: str, description: str, default_basename: str,
                argv: Sequence[str] | None = None) -> int:
     """Command line shared by the exports: ``--out DIR [--basename NAME]``; runs
     ``export(out, basename)`` and prints the files written."""
-    ap = argparse.ArgumentParser(prog=prog, description=description)
-    ap.add_argument("--out", type=Path, required=True, help="output folder (created if needed)")
+    from neuromech.cli import Parser, name_stem, output_folder, run
+
+    ap = Parser(prog=prog, description=description)
+    ap.add_argument("--out", required=True, help="output folder (created if needed)")
     ap.add_argument("--basename", default=default_basename,
-                    help=f"C file basename and symbol prefix (default: {default_basename})")
-    try:
+                    help=f"C file basename and symbol prefix, a C identifier (default: {default_basename})")
+
+    def body() -> int:
         a = ap.parse_args(argv)
-    except SystemExit as e:  # a usage error (2) or --help (0)
-        return int(e.code or 0)
-    for path in export(a.out, a.basename):
-        print(path)
-    return 0
+        out = output_folder("--out", a.out)
+        basename = name_stem("--basename", a.basename, identifier=True)
+        for path in export(out, basename):
+            print(path)
+        return 0
+
+    return run(prog, body)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

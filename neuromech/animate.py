@@ -217,26 +217,33 @@ def animate(res, out: str | Path, fps: float = 25.0, speed: float = 1.0, title: 
 
 
 def main(argv: list[str] | None = None) -> int:
-    from neuromech.inputs import sim_parser, simulate_from_cli
+    """Command line (see the module docstring): every argument checked before the simulation."""
+    from matplotlib import animation
+
+    from neuromech.cli import UsageError, number, output_file, run
+    from neuromech.inputs import sim_inputs, sim_parser
+    from neuromech.runner import simulate
 
     ap = sim_parser("python -m neuromech.animate", __doc__, duration=5.0)
     ap.add_argument("--out", required=True, help="output file, .gif or .mp4 (needs ffmpeg)")
-    ap.add_argument("--fps", type=float, default=25.0, help="frames per second of the video")
-    ap.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time")
+    ap.add_argument("--fps", default="25", help="frames per second of the video, in [1, 120]")
+    ap.add_argument("--speed", default="1", help="playback speed, x real time, in [0.01, 100]")
 
-    run = simulate_from_cli(ap, argv)
-    if isinstance(run, int):
-        return run
-    args, res = run
-    outcome = res.status
-    try:
-        out = animate(res, args.out, args.fps, args.speed,
-                      title=f"participant {args.participant}: {res.t_end:.2f} s, {outcome}")
-    except (ValueError, RuntimeError) as e:
-        print(f"{ap.prog}: error: {e}", file=sys.stderr)
-        return 2
-    print(f"wrote {out}")
-    return 0
+    def body() -> int:
+        args = ap.parse_args(argv)
+        out = output_file("--out", args.out, (".gif", ".mp4"))
+        if out.suffix.lower() == ".mp4" and not animation.writers.is_available("ffmpeg"):
+            raise UsageError("--out: writing .mp4 needs ffmpeg on the PATH; write a .gif instead")
+        fps = number("--fps", args.fps, 1.0, 120.0)
+        speed = number("--speed", args.speed, 0.01, 100.0)
+        p = sim_inputs(args)
+        res = simulate(p, args.duration)
+        written = animate(res, out, fps, speed,
+                          title=f"participant {args.participant}: {res.t_end:.2f} s, {res.status}")
+        print(f"wrote {written}")
+        return 0
+
+    return run(ap.prog, body)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,7 +20,7 @@ from neuromech.params import nominal_params, validate
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
-__all__ = ["NOMINAL", "load_body", "load_params", "load_participant", "sim_parser", "simulate_from_cli"]
+__all__ = ["NOMINAL", "load_body", "load_params", "load_participant", "sim_inputs", "sim_parser", "simulate_from_cli"]
 
 
 def load_participant(which: int | str | Path):
@@ -99,6 +98,8 @@ def load_params(path: str | Path | None, body=None) -> np.ndarray:
             raise ValueError(f"{path}: invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
         except ValueError as e:
             raise ValueError(f"{path}: {e}") from None
+        except RecursionError:
+            raise ValueError(f"{path}: invalid JSON: nested too deeply") from None
         except OSError as e:
             raise ValueError(f"{path}: cannot read: {e.strerror}") from None
         if not isinstance(values, dict):
@@ -113,10 +114,13 @@ def load_params(path: str | Path | None, body=None) -> np.ndarray:
 
 def sim_parser(prog: str, description: str | None, duration: float = 20.0,
                raw_description: bool = True) -> argparse.ArgumentParser:
-    """An argument parser with the options :func:`simulate_from_cli` reads: ``--participant``
-    (default 1), ``--params`` and ``--duration`` (s, default ``duration``)."""
-    kw = {"formatter_class": argparse.RawDescriptionHelpFormatter} if raw_description else {}
-    ap = argparse.ArgumentParser(prog=prog, description=description, **kw)
+    """An argument parser (:class:`neuromech.cli.Parser`: its errors are one-line usage errors)
+    with the options :func:`sim_inputs` reads: ``--participant`` (default 1), ``--params`` and
+    ``--duration`` (s, default ``duration``)."""
+    from neuromech.cli import Parser
+
+    kw = {} if raw_description else {"formatter_class": argparse.HelpFormatter}
+    ap = Parser(prog=prog, description=description, **kw)
     ap.add_argument("--participant", default="1",
                     help="shipped participant number/name, a TOML file, or 'nominal' (the 80 kg body)")
     ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
@@ -124,32 +128,56 @@ def sim_parser(prog: str, description: str | None, duration: float = 20.0,
     return ap
 
 
+def sim_inputs(args: argparse.Namespace) -> np.ndarray:
+    """The parameter vector of ``--participant`` and ``--params``, with ``--duration`` checked
+    (finite, at least one integration step, at most the runner's limit); a
+    :class:`neuromech.cli.UsageError` naming the argument otherwise."""
+    from neuromech.cli import UsageError
+    from neuromech.runner import MAX_DURATION
+    from neuromech.walker import SimConfig
+
+    try:
+        p = load_params(args.params, load_body(args.participant))
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    d = args.duration
+    if not (math.isfinite(d) and SimConfig.dt <= d <= MAX_DURATION):
+        raise UsageError(f"--duration {d}: must be a finite number of seconds in [{SimConfig.dt:g}, "
+                         f"{MAX_DURATION:g}] (at least one step)")
+    return p
+
+
 def simulate_from_cli(ap: argparse.ArgumentParser, argv: Sequence[str] | None,
                       check: Callable[[argparse.Namespace], None] | None = None,
                       ) -> tuple[argparse.Namespace, SimResult] | int:
     """Parse ``argv`` with ``ap`` (which defines ``--participant``, ``--params`` and
-    ``--duration``, as :func:`sim_parser` makes it), load the parameters
-    (:func:`load_body`, :func:`load_params`), run
-    ``check(args)`` (raising ValueError on a bad argument), then simulate ``--duration`` s.
+    ``--duration``, as :func:`sim_parser` makes it), load the parameters (:func:`sim_inputs`),
+    run ``check(args)`` (raising ValueError or UsageError on a bad argument), then simulate
+    ``--duration`` s.
 
-    Returns ``(args, result)``, or the exit status: argparse's (0 after ``--help``, 2 on a
-    usage error), or 2 after a ValueError of the inputs (a ``--duration`` that is not > 0
-    included) or ``check``, printed on stderr as one
-    line ``<prog>: error: <message>``.  Errors of the simulation itself propagate.
+    Returns ``(args, result)``, or the exit status: 0 after ``--help``, 2 on a usage error,
+    printed on stderr as one line ``<prog>: error: <message>``.  Errors of the simulation itself
+    propagate.
     """
-    try:
+    from neuromech.cli import UsageError, run
+
+    got: list = []
+
+    def body() -> int:
         args = ap.parse_args(argv)
-    except SystemExit as e:  # a usage error (2) or --help (0)
-        return int(e.code or 0)
+        p = sim_inputs(args)
+        if check is not None:
+            try:
+                check(args)
+            except ValueError as e:
+                raise UsageError(str(e)) from None
+        got.append((args, p))
+        return 0
+
+    status = run(ap.prog, body)
+    if not got:
+        return status
     from neuromech.runner import simulate
 
-    try:
-        p = load_params(args.params, load_body(args.participant))
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise ValueError(f"--duration {args.duration}: must be a finite number of seconds > 0")
-        if check is not None:
-            check(args)
-    except ValueError as e:
-        print(f"{ap.prog}: error: {e}", file=sys.stderr)
-        return 2
+    args, p = got[0]
     return args, simulate(p, args.duration)

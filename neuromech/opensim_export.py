@@ -62,6 +62,7 @@ Command line::
 from __future__ import annotations
 
 import math
+import re
 import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
@@ -368,6 +369,9 @@ def export(out_dir: str | Path, p, t: np.ndarray, q: np.ndarray, grf: np.ndarray
     """Write the five files for body parameters ``p`` (vector or mapping; a full walker vector
     is fine, its first entries are the body), motion ``q`` (n x 9) at ``t`` and recorded contact
     forces ``grf`` (n x 8) at heel/ball positions ``contact_pos`` (n x 8).  Returns the paths."""
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]*", name):
+        raise ValueError(f"name = {name!r}: expected a file name stem (letters, digits, '_', '-', '.'; "
+                         "no '/' or '..'), so that every file stays inside out_dir")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t = np.asarray(t, float).ravel()
@@ -435,22 +439,28 @@ def export_result(res, out_dir: str | Path, name: str = "walker", fine: bool = F
 
 
 def main(argv: list[str] | None = None) -> int:
-    from neuromech.inputs import sim_parser, simulate_from_cli
+    """Command line (see the module docstring): every argument checked before the simulation."""
+    from neuromech.cli import name_stem, output_folder, run
+    from neuromech.inputs import sim_inputs, sim_parser
+    from neuromech.runner import simulate
 
     ap = sim_parser("python -m neuromech.opensim_export", __doc__)
     ap.add_argument("--out", required=True, help="output folder")
-    ap.add_argument("--name", default="walker", help="file name stem (default walker)")
+    ap.add_argument("--name", default="walker", help="file name stem inside --out (letters, digits, _ - .)")
     ap.add_argument("--every-step", action="store_true",
                     help="write every integrator step (default: the recorded samples, every 5 ms)")
 
-    run = simulate_from_cli(ap, argv)
-    if isinstance(run, int):
-        return run
-    args, res = run
-    paths = export_result(res, args.out, args.name, fine=args.every_step)
-    status = f"{res.t_end:.2f} s" if res.completed else f"{res.status} at {res.t_end:.2f} s ({res.cause})"
-    print(f"simulated {status}; wrote " + ", ".join(str(v) for v in paths.values()))
-    return 0
+    def body() -> int:
+        args = ap.parse_args(argv)
+        out = output_folder("--out", args.out)
+        name = name_stem("--name", args.name)
+        res = simulate(sim_inputs(args), args.duration)
+        paths = export_result(res, out, name, fine=args.every_step)
+        status = f"{res.t_end:.2f} s" if res.completed else f"{res.status} at {res.t_end:.2f} s ({res.cause})"
+        print(f"simulated {status}; wrote " + ", ".join(str(v) for v in paths.values()))
+        return 0
+
+    return run(ap.prog, body)
 
 
 if __name__ == "__main__":

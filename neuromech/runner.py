@@ -261,6 +261,9 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
     duration = real_number("duration", duration, 0.0, MAX_DURATION, lo_open=True, unit="s")
     cfg = SimConfig() if cfg is None else cfg
     check_config(cfg)
+    if duration < cfg.dt * (1 - 1e-9):
+        raise ValueError(f"duration = {duration!r} s is shorter than one step (dt = {cfg.dt:g} s); "
+                         f"allowed: [{cfg.dt:g}, {MAX_DURATION:g}] s")
     if not isinstance(backend, str) or backend not in ("auto", "c", "vm"):
         raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
     if timeout is not None:

@@ -20,12 +20,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import os
 import sys
-from pathlib import Path
 
 from neuromech.checks import CONFIG_LIMITS
+from neuromech.cli import Parser, UsageError, integer, number, output_folder, run
 from neuromech.inputs import load_body, load_params
 from neuromech.runner import (
     FALL_HIP_FRACTION,
@@ -50,24 +48,8 @@ __all__ = ["UsageError", "main",
            "Violation", "check_initial_state", "initial_state", "load_params", "simulate", "start_state"]
 
 
-class UsageError(Exception):
-    """A bad command-line argument or input file (exit status 2)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line naming the argument and what is allowed, no usage block
-        import re
-
-        m = re.search(r"argument (--[\w-]+)", message)
-        for a in self._actions if m else ():
-            if m.group(1) in a.option_strings and a.help:
-                message += f" ({m.group(1)}: {a.help}; write {m.group(1)}=VALUE for a value starting with '-')"
-        raise UsageError(message)
-
-
 def _parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="python -m neuromech.simulate", description=__doc__,
-                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = Parser(prog="python -m neuromech.simulate", description=__doc__)
     ap.add_argument("--participant", default="1",
                     help="shipped participant number or name (1, WBDS01), a TOML file (*.toml), "
                          "or 'nominal' (the 80 kg body the shipped walker was found for)")
@@ -81,49 +63,19 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _cli_number(flag: str, text: str, lo: float, hi: float, lo_open: bool, unit: str) -> float:
-    allowed = f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}] {unit}".rstrip()
-    try:
-        v = float(text)
-    except ValueError:
-        raise UsageError(f"{flag}: expected {allowed}, got {text!r}") from None
-    if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
-        raise UsageError(f"{flag}: expected {allowed}, got {text!r}")
-    return v
-
-
-def _check_out(text: str) -> Path:
-    """The output folder: may exist (as a folder) or be creatable."""
-    if not text.strip():
-        raise UsageError("--out: expected a folder path, got ''")
-    out = Path(text)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {text!r} exists and is not a folder")
-    a = out.absolute().parent
-    while not a.exists():
-        a = a.parent
-    if not a.is_dir():
-        raise UsageError(f"--out: cannot create {text!r}: {str(a)!r} is not a folder")
-    if not os.access(a, os.W_OK | os.X_OK) or (out.is_dir() and not os.access(out, os.W_OK | os.X_OK)):
-        raise UsageError(f"--out: cannot write {text!r}: permission denied")
-    return out
-
-
 def _check_inputs(args):
     """Everything the run needs, from the parsed arguments; UsageError names what is wrong."""
-    duration = _cli_number("--duration", args.duration, 0.0, MAX_DURATION, True, "s")
-    dt = _cli_number("--dt", args.dt, *CONFIG_LIMITS["dt"], False, "s")
-    try:
-        every = int(args.record_every)
-    except ValueError:
-        every = None
-    if every is None or not 1 <= every <= 1000:
-        raise UsageError(f"--record-every: expected an integer in [1, 1000], got {args.record_every!r}")
+    duration = number("--duration", args.duration, 0.0, MAX_DURATION, True, "s")
+    dt = number("--dt", args.dt, *CONFIG_LIMITS["dt"], unit="s")
+    every = integer("--record-every", args.record_every, 1, 1000)
+    if duration < dt:
+        raise UsageError(f"--duration: {args.duration} s is shorter than one step (--dt {dt:g} s); "
+                         f"allowed: a duration in [{dt:g}, {MAX_DURATION:g}] s")
     try:
         cfg = SimConfig(dt=dt, substeps=every)
     except ValueError as e:
         raise UsageError(f"--dt: {e}") from None
-    out = _check_out(args.out)
+    out = output_folder("--out", args.out)
     try:
         part = load_body(args.participant)
     except ValueError as e:
@@ -138,19 +90,16 @@ def _check_inputs(args):
 def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring); returns the exit status (2: usage error)."""
     ap = _parser()
-    try:
+
+    def body() -> int:
         args = ap.parse_args(argv)
         p, cfg, part, duration, out = _check_inputs(args)
-    except UsageError as e:
-        msg = " ".join(str(e).split())
-        print(f"{ap.prog}: error: {msg}", file=sys.stderr)
-        return 2
-    except SystemExit as e:  # --help
-        return int(e.code or 0)
-    res = simulate(p, duration, cfg)
-    summary = write_outputs(res, out, part, plot=args.plot)
-    print(json.dumps(summary, indent=1, allow_nan=False))
-    return 0
+        res = simulate(p, duration, cfg)
+        summary = write_outputs(res, out, part, plot=args.plot)
+        print(json.dumps(summary, indent=1, allow_nan=False))
+        return 0
+
+    return run(ap.prog, body)
 
 
 if __name__ == "__main__":

@@ -1051,31 +1051,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     simulate, take every loaded episode of one leg's clutch units over the analysed strides,
     re-optimise each unit, print the table (and write it with ``--out``).  Exit status 2 on bad
     inputs or no complete stride."""
-    import sys
 
-    from neuromech.inputs import sim_parser, simulate_from_cli
+    from neuromech.cli import UsageError, output_folder, run
+    from neuromech.inputs import sim_inputs, sim_parser
+    from neuromech.runner import simulate
 
     ap = sim_parser("python -m optim.stiffness", main.__doc__, raw_description=False)
-    ap.add_argument("--leg", default="r", choices=("r", "l"))
+    ap.add_argument("--leg", default="r", choices=("r", "l"), help="r or l")
     ap.add_argument("--out", default=None, help="folder for stiffness_table.{csv,md,json}")
     ap.add_argument("--verbose", action="store_true", help="print Ipopt's log")
 
-    try:  # the simulation's and the extraction's errors are usage errors too
-        run = simulate_from_cli(ap, argv)
-        if isinstance(run, int):
-            return run
-        args, res = run
-        tab = table_from_simulation(res, leg=args.leg, verbose=args.verbose)
-    except (ValueError, FileNotFoundError, OSError) as e:
-        print(f"{ap.prog}: error: {e}", file=sys.stderr)
-        return 2
-    print(markdown(tab["rows"]))
-    print(f"strides {tab['strides']}, stride time {tab['stride_time']:.3f} s, distance/stride {tab['distance']:.3f} m, "
-          f"COT {tab['cot_total']} -> re-estimated {tab['cot_reestimated']}")
-    if args.out:
-        for f in write_table(tab, args.out):
-            print(f"wrote {f}")
-    return 0
+    def body() -> int:
+        args = ap.parse_args(argv)
+        out = None if args.out is None else output_folder("--out", args.out)
+        res = simulate(sim_inputs(args), args.duration)
+        try:  # the extraction's errors (no complete stride) are usage errors too
+            tab = table_from_simulation(res, leg=args.leg, verbose=args.verbose)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+        print(markdown(tab["rows"]))
+        print(f"strides {tab['strides']}, stride time {tab['stride_time']:.3f} s, distance/stride "
+              f"{tab['distance']:.3f} m, COT {tab['cot_total']} -> re-estimated {tab['cot_reestimated']}")
+        if out is not None:
+            for f in write_table(tab, out):
+                print(f"wrote {f}")
+        return 0
+
+    return run(ap.prog, body)
 
 
 __all__ = [
