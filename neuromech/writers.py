@@ -7,12 +7,10 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from neuromech.atomic import atomic_folder
 from neuromech.metrics import json_ready, summarize
 from neuromech.plots import plot_run
 
@@ -37,15 +35,10 @@ def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise ValueError(f"{out_dir} exists and is not a folder")
-    parent = out_dir.absolute().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
-    try:
+    with atomic_folder(out_dir, OUTPUT_FILES) as tmp:
         summary = _write_files(res, tmp, participant, plot)
-        _install(tmp, out_dir)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return summary
+
 
 
 def write_timeseries(res: SimResult, path: str | Path) -> Path:
@@ -82,37 +75,3 @@ def _write_files(res: SimResult, folder: Path, participant, plot: bool) -> dict:
     if plot:
         plot_run(res, folder / "run.png")
     return summary
-
-
-def _install(tmp: Path, out_dir: Path) -> None:
-    """Move the finished files of ``tmp`` into ``out_dir`` (see :func:`write_outputs`)."""
-    if out_dir.is_dir() and not any(out_dir.iterdir()):
-        try:
-            out_dir.rmdir()
-        except OSError:
-            pass
-    if not out_dir.exists():
-        os.rename(tmp, out_dir)
-        return
-    names = {p.name for p in out_dir.iterdir()}
-    if names and names <= set(OUTPUT_FILES) and all((out_dir / n).is_file() for n in names):
-        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.absolute().parent))
-        try:
-            os.rename(out_dir, old / "run")
-        except OSError:  # e.g. the current directory: replace the files one by one below
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            try:
-                os.rename(tmp, out_dir)
-            except OSError:
-                os.rename(old / "run", out_dir)
-                raise
-            finally:
-                shutil.rmtree(old, ignore_errors=True)
-            return
-    new = [p.name for p in tmp.iterdir()]
-    for n in new:
-        os.replace(tmp / n, out_dir / n)
-    for n in OUTPUT_FILES:
-        if n not in new and (out_dir / n).is_file():
-            (out_dir / n).unlink()

@@ -49,6 +49,8 @@ HUMAN_NET_COT: tuple[float, float, str] = (
     "paper-numbers.md §5, unverified); mean = mid-range, SD = half the range. The paper's value "
     "(Herr & Grabowski 2012, its ref. [9]) was not found")
 
+#: the files of a results folder (written together, atomically, by :func:`write_results`)
+RESULT_FILES = ("optimum.json", "front.csv", "archive.csv", "run.json")
 ARCHIVE_COLUMNS = ("generation", "idx", "speed", "cot_krishnaswamy2011", "cot_umberger2003", "cot_bhargava2004",
                    "r_ankle", "r_knee", "r_hip", "r_mean", "f1", "f2", "steps", "distance", "mechanism",
                    "mechanism_penalty", "shape_penalty")
@@ -197,68 +199,73 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
     keeps walking in the band in both (:func:`robust`; within the run's ``mechanism_max`` too):
     a gait that exists only at one step or only for 20 s is a numerical accident.  If none
     does, the paper's pick is kept and run.json says so."""
-    results_dir = Path(results_dir)
-    results_dir.mkdir(parents=True, exist_ok=True)
+    from neuromech.atomic import atomic_folder
+
     store = Store(run_dir)
     try:
-        rows = band_walkers(store)
-        _write_csv(results_dir / "archive.csv", ARCHIVE_COLUMNS, ([r[c] for c in ARCHIVE_COLUMNS] for r in rows))
-        front = pareto_rows(rows)
-        names = list(json.loads(front[0]["params"])) if front else []
-        _write_csv(results_dir / "front.csv", (*ARCHIVE_COLUMNS, *names),
-                   ([r[c] for c in ARCHIVE_COLUMNS] + list(json.loads(r["params"]).values()) for r in front))
-        best, rule = pick_optimum(rows, human)
-        gens = store.generations()
-        sessions = int(store.get("sessions", 0))
-        info = {
-            "commands": _commands(store, sessions, command),
-            "seed": _seed(store),
-            "participant": store.get("spec", {}).get("participant"),
-            "config": store.get("config"),
-            "generations": gens[-1]["generation"] if gens else 0,
-            "evaluations": store.count(),
-            "wall_time_s": gens[-1]["elapsed_s"] if gens else 0.0,
-            "stop": (store.get("summary") or {}).get("stop"),
-            "band_walkers": len(rows),
-            "front_size": len(front),
-            "human_net_cot": {"mean": human[0], "sd": human[1], "source": human[2]},
-            "optimum_rule": rule,
-            "optimum": None,
-        }
-        opt_file = results_dir / "optimum.json"
-        if best is not None:
-            rob = None
-            if check:
-                cost = stored_spec(store).cost
-                band, duration, mech_max = cost.band, cost.duration, cost.mechanism_max
-                rejected = []
-                for cand in ranked_candidates(rows, human)[:max_checks]:
-                    c = robustness(store, cand, duration)
-                    if robust(c, band, mech_max):
-                        best, rob = cand, c
-                        break
-                    rejected.append({"generation": cand["generation"], "idx": cand["idx"],
-                                     "half_step": c["half_step"]["status"],
-                                     "double_duration": c["double_duration"]["status"]})
-                if rob is None:
-                    rob = robustness(store, best, duration)
-                    info["optimum_rule"] = rule + f"; none of {len(rejected)} ranked candidates kept walking " \
-                        "at half the step and for twice the duration: the paper's pick is kept"
-                else:
-                    info["optimum_rule"] = rule + (f"; the first of the ranked candidates that keeps walking at half "
-                                                   f"the step and for twice the duration ({len(rejected)} rejected)")
-                info["robustness_rejected"] = rejected
-            params = optimum_params(store, best)
-            opt_file.write_text(json.dumps(params, indent=1) + "\n")
-            info["optimum"] = {c: best[c] for c in (*ARCHIVE_COLUMNS, "status", "time_walked")}
-            if rob is not None:
-                info["robustness"] = rob
-        elif opt_file.exists():
-            opt_file.unlink()
-        (results_dir / "run.json").write_text(json.dumps(info, indent=1, default=_default) + "\n")
-        return info
+        with atomic_folder(results_dir, RESULT_FILES) as tmp:
+            return _write_into(store, tmp, command, human, check, max_checks)
     finally:
         store.close()
+
+
+def _write_into(store: Store, results_dir: Path, command: str | None, human: tuple[float, float, str],
+                check: bool, max_checks: int) -> dict:
+    """The files of :func:`write_results`, written into the (temporary) folder ``results_dir``."""
+    rows = band_walkers(store)
+    _write_csv(results_dir / "archive.csv", ARCHIVE_COLUMNS, ([r[c] for c in ARCHIVE_COLUMNS] for r in rows))
+    front = pareto_rows(rows)
+    names = list(json.loads(front[0]["params"])) if front else []
+    _write_csv(results_dir / "front.csv", (*ARCHIVE_COLUMNS, *names),
+               ([r[c] for c in ARCHIVE_COLUMNS] + list(json.loads(r["params"]).values()) for r in front))
+    best, rule = pick_optimum(rows, human)
+    gens = store.generations()
+    sessions = int(store.get("sessions", 0))
+    info = {
+        "commands": _commands(store, sessions, command),
+        "seed": _seed(store),
+        "participant": store.get("spec", {}).get("participant"),
+        "config": store.get("config"),
+        "generations": gens[-1]["generation"] if gens else 0,
+        "evaluations": store.count(),
+        "wall_time_s": gens[-1]["elapsed_s"] if gens else 0.0,
+        "stop": (store.get("summary") or {}).get("stop"),
+        "band_walkers": len(rows),
+        "front_size": len(front),
+        "human_net_cot": {"mean": human[0], "sd": human[1], "source": human[2]},
+        "optimum_rule": rule,
+        "optimum": None,
+    }
+    opt_file = results_dir / "optimum.json"
+    if best is not None:
+        rob = None
+        if check:
+            cost = stored_spec(store).cost
+            band, duration, mech_max = cost.band, cost.duration, cost.mechanism_max
+            rejected = []
+            for cand in ranked_candidates(rows, human)[:max_checks]:
+                c = robustness(store, cand, duration)
+                if robust(c, band, mech_max):
+                    best, rob = cand, c
+                    break
+                rejected.append({"generation": cand["generation"], "idx": cand["idx"],
+                                 "half_step": c["half_step"]["status"],
+                                 "double_duration": c["double_duration"]["status"]})
+            if rob is None:
+                rob = robustness(store, best, duration)
+                info["optimum_rule"] = rule + f"; none of {len(rejected)} ranked candidates kept walking " \
+                    "at half the step and for twice the duration: the paper's pick is kept"
+            else:
+                info["optimum_rule"] = rule + (f"; the first of the ranked candidates that keeps walking at half "
+                                               f"the step and for twice the duration ({len(rejected)} rejected)")
+            info["robustness_rejected"] = rejected
+        params = optimum_params(store, best)
+        opt_file.write_text(json.dumps(params, indent=1) + "\n")
+        info["optimum"] = {c: best[c] for c in (*ARCHIVE_COLUMNS, "status", "time_walked")}
+        if rob is not None:
+            info["robustness"] = rob
+    (results_dir / "run.json").write_text(json.dumps(info, indent=1, default=_default) + "\n")
+    return info
 
 
 def _commands(store: Store, sessions: int, command: str | None) -> list[str]:
