@@ -201,6 +201,12 @@ def parse_config(doc: dict, base: Path = Path("."), source: Path | None = None) 
         kw["duration"] = number_field("duration", doc["duration"], 0.0, 3600.0, lo_open=True)
     if "dt" in doc:
         kw["dt"] = number_field("dt", doc["dt"], *CONFIG_LIMITS["dt"])
+        from neuromech.walker import SimConfig
+
+        try:
+            SimConfig(dt=kw["dt"])
+        except ValueError as exc:
+            raise ConfigError(f"dt = {kw['dt']!r}: {exc}") from None
     if "pop_size" in doc:
         kw["pop_size"] = int_field("pop_size", doc["pop_size"], 2, 100000)
     kw.update(backend_fields(doc))
@@ -249,8 +255,16 @@ def load_toml(path: str | Path, what: str, parse: Callable[[dict, Path], T], err
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise error(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a folder, not a {what} file") from None
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not a {what} file: not UTF-8 text ({exc.reason})") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} file: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{path}: invalid TOML: nested too deeply") from None
     try:
         return parse(doc, path.parent)
     except ConfigError as exc:

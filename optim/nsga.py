@@ -18,9 +18,7 @@ wall-time budget.  The progress line's "in band" counts the feasible walkers.
 
 from __future__ import annotations
 
-import argparse
 import sys
-from pathlib import Path
 
 from optim.algorithms import Stage
 from optim.config import ConfigError, RunConfig, load_config
@@ -62,32 +60,61 @@ def run(cfg: RunConfig, resume: bool = False, out=None, command: str | None = No
         raise ConfigError(str(exc)) from None
 
 
+def check_files(cfg: RunConfig) -> None:
+    """Every parameter file the run reads (``params``, ``start``), read and checked now;
+    ConfigError naming the bad one (a NaN, an unknown name, not JSON)."""
+    from neuromech.params import validate, with_values
+    from optim.problem import base_params
+
+    for f in (cfg.params, *cfg.start):
+        if f is None:
+            continue
+        try:
+            validate(with_values(base_params(cfg.participant), read_param_file(f)))
+        except ValueError as exc:
+            raise ConfigError(f"{'params' if f == cfg.params else 'start'}: {exc}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m optim.nsga", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    """Command line (see the module docstring): the configuration, its files and ``--results``
+    checked before any work (exit 2 and one line otherwise)."""
+    from neuromech.cli import Parser, UsageError, input_file, output_folder
+    from neuromech.cli import run as run_command
+    from optim.store import StoreError
+
+    ap = Parser(prog="python -m optim.nsga", description=__doc__)
     ap.add_argument("--config", required=True, help="run configuration TOML (see optim/config.py)")
     ap.add_argument("--resume", action="store_true", help="continue the run stored in the configuration's out folder")
     ap.add_argument("--results", default=None,
                     help="after the run, write optimum.json, front.csv, archive.csv, run.json into this folder")
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:  # a usage error (2) or --help (0)
-        return int(e.code or 0)
-    try:
-        cfg = load_config(args.config)
-        command = "python -m optim.nsga " + " ".join(argv if argv is not None else sys.argv[1:])
-        run(cfg, resume=args.resume, command=command)
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted: resume with --resume", file=sys.stderr)
-        return 130
-    if args.results:
-        from optim.results import write_results
 
-        write_results(cfg.out, Path(args.results), command=command)
-    return 0
+    def body() -> int:
+        args = ap.parse_args(argv)
+        input_file("--config", args.config, "configuration TOML file")
+        results = None if args.results is None else output_folder("--results", args.results)
+        try:
+            cfg = load_config(args.config)
+            check_files(cfg)
+        except ConfigError as exc:
+            raise UsageError(f"--config: {exc}") from None
+        command = "python -m optim.nsga " + " ".join(argv if argv is not None else sys.argv[1:])
+        try:
+            run(cfg, resume=args.resume, command=command)
+        except (ConfigError, StoreError) as exc:
+            raise UsageError(str(exc)) from None
+        except KeyboardInterrupt:
+            print("interrupted: resume with --resume", file=sys.stderr)
+            return 130
+        if results is not None:
+            from optim.results import write_results
+
+            try:
+                write_results(cfg.out, results, command=command)
+            except StoreError as exc:
+                raise UsageError(f"--results: {exc}") from None
+        return 0
+
+    return run_command(ap.prog, body)
 
 
 if __name__ == "__main__":

@@ -63,12 +63,25 @@ def read_param_file(path: str | Path) -> dict[str, float]:
     """``{name: value}`` of a parameter JSON (as ``python -m neuromech.simulate --params``)."""
     from neuromech.params import PARAM_INDEX
 
-    values = json.loads(Path(path).read_text())
+    try:
+        values = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not UTF-8 text ({e.reason})") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
+    except RecursionError:
+        raise ValueError(f"{path}: invalid JSON: nested too deeply") from None
     if not isinstance(values, dict):
         raise ValueError(f"{path}: expected a JSON object of parameter names to values")
     unknown = sorted(set(values) - set(PARAM_INDEX))
     if unknown:
         raise ValueError(f"{path}: unknown parameter(s) {unknown}")
+    bad = sorted(k for k, v in values.items() if isinstance(v, bool) or not isinstance(v, int | float)
+                 or not math.isfinite(v))
+    if bad:
+        raise ValueError(f"{path}: parameter(s) {bad} must be finite numbers")
     return {k: float(v) for k, v in values.items()}
 
 

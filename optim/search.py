@@ -37,7 +37,7 @@ from optim.backends import Backend, make_backend
 from optim.problem import ProblemSpec, WalkingProblem
 from optim.space import BoundsNarrowed, Scaling, reencode, widened_bounds
 from optim.stopping import StopRules, WalkerLog, is_walker
-from optim.store import Store, x_hash
+from optim.store import Store, StoreError, x_hash
 
 
 class SearchError(ValueError):
@@ -215,8 +215,15 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
     whose every trial completed in the band, feasible; the lowest first objective so far)."""
     out = sys.stdout if out is None else out
     starts = [dict(s) for s in (starts or [])]
-    store = Store(folder)
     try:
+        store = Store(folder)
+    except StoreError as exc:
+        raise SearchError(str(exc)) from None
+    try:
+        try:
+            store.lock()
+        except StoreError as exc:
+            raise SearchError(str(exc)) from None
         if store.count() and not resume:
             raise SearchError(f"{store.path.parent} already holds a run ({store.count()} evaluations): "
                               "use --resume to continue it, or another out folder")

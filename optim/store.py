@@ -73,6 +73,7 @@ CREATE TABLE IF NOT EXISTS generations (
     eval_s REAL, store_s REAL, optimiser_s REAL, finished REAL
 );
 CREATE TABLE IF NOT EXISTS checkpoints (generation INTEGER PRIMARY KEY, state TEXT NOT NULL, created REAL);
+CREATE TABLE IF NOT EXISTS digests (generation INTEGER PRIMARY KEY, n INTEGER NOT NULL, sha256 TEXT NOT NULL);
 """.replace("{cot_columns}", ", ".join(f"cot_{m} REAL" for m in MET_MODELS))
 
 #: the mechanism measure's columns
@@ -84,6 +85,19 @@ EVAL_COLUMNS = ("generation", "idx", "x_hash", "x", "params", "f1", "f2", "g", "
                 "duration", "distance", "steps", "speed", "strides", *(f"cot_{m}" for m in MET_MODELS),
                 *(f"r_{j}" for j in JOINTS), "r_mean", *MECHANISM_COLUMNS, "objectives", "walker", "trials",
                 "wall_s", "attempts", "session", "created")
+
+
+#: the tables every store has (``digests`` is added to a store written before it)
+TABLES = ("run", "evaluations", "generations", "checkpoints")
+#: the columns of an evaluation that its generation's checksum covers
+DIGEST_COLUMNS = ("idx", "x_hash", "x", "params", "f1", "f2", "g", "status", "objectives", "walker", "trials")
+#: the name of the lock file a run holds in its folder (:meth:`Store.lock`)
+LOCK_NAME = "run.lock"
+
+
+class StoreError(ValueError):
+    """A damaged store (not a database, a table missing, the spec row deleted, a generation's
+    evaluations altered) or a folder in use by another run; the message names what is wrong."""
 
 
 def x_hash(x: np.ndarray) -> str:
@@ -98,9 +112,28 @@ class Store:
         path = Path(path)
         if path.is_dir() or path.suffix != ".sqlite":
             path = path / STORE_NAME
-        path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
-        self.db = sqlite3.connect(str(path), timeout=60, isolation_level=None)
+        self._lock = None
+        existed = path.exists() and path.stat().st_size > 0
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.db = sqlite3.connect(str(path), timeout=60, isolation_level=None)
+            self._open(existed)
+        except sqlite3.DatabaseError as e:
+            raise StoreError(f"{path}: damaged store ({e}); it cannot be read, start a new run "
+                             "in another folder") from None
+        self.db.row_factory = sqlite3.Row
+        if existed:
+            self.verify()
+
+    def _open(self, existed: bool) -> None:
+        if existed:
+            if self.db.execute("PRAGMA quick_check").fetchone()[0] != "ok":
+                raise StoreError(f"{self.path}: damaged store (SQLite's integrity check fails)")
+            tables = {r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            missing = [t for t in TABLES if t not in tables]
+            if missing and tables:
+                raise StoreError(f"{self.path}: damaged store: table(s) {missing} missing")
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=NORMAL")
         self.db.executescript(_SCHEMA)
@@ -110,10 +143,54 @@ class Store:
                 self.db.execute(f"ALTER TABLE evaluations ADD COLUMN {col} {kind}")
         #: the checkpoints are pickled algorithms (a store written before replayed resumes)
         self.legacy_checkpoints = "algorithm" in {r[1] for r in self.db.execute("PRAGMA table_info(checkpoints)")}
-        self.db.row_factory = sqlite3.Row
+
+    # ---------------------------------------------------------------- integrity
+    def digest(self, generation: int) -> tuple[int, str]:
+        """``(rows, sha256)`` of the evaluations of ``generation`` (:data:`DIGEST_COLUMNS`, by index)."""
+        h = hashlib.sha256()
+        rows = self.db.execute(f"SELECT {', '.join(DIGEST_COLUMNS)} FROM evaluations WHERE generation = ? "
+                               "ORDER BY idx", (generation,)).fetchall()
+        for row in rows:
+            h.update(json.dumps([v.hex() if isinstance(v, bytes) else v for v in row]).encode())
+        return len(rows), h.hexdigest()
+
+    def verify(self) -> None:
+        """The content check on opening: the spec row of a store with evaluations, and every
+        checkpointed generation's evaluations against their checksum; StoreError naming the damage."""
+        if self.count() and self.get("spec") is None:
+            raise StoreError(f"{self.path}: damaged store: the 'spec' row of table 'run' is missing "
+                             f"({self.count()} evaluations without the configuration they were run with)")
+        for g, n, sha in self.db.execute("SELECT generation, n, sha256 FROM digests ORDER BY generation"):
+            if self.digest(g) != (n, sha):
+                raise StoreError(f"{self.path}: damaged store: the evaluations of generation {g} were altered "
+                                 f"or deleted since its checkpoint (checksum mismatch)")
+
+    def lock(self) -> None:
+        """Hold the run folder's lock file (:data:`LOCK_NAME`) until :meth:`close` (or the
+        process ends); StoreError if another process holds it."""
+        import fcntl
+        import os
+
+        f = open(self.path.parent / LOCK_NAME, "a+")  # noqa: SIM115 -- held until close
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            who = f.read().strip() or "another process"
+            f.close()
+            raise StoreError(f"{self.path.parent}: the folder is in use by another run ({who}); wait for it to "
+                             "end or use another out folder") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"pid {os.getpid()}\n")
+        f.flush()
+        self._lock = f
 
     def close(self) -> None:
         self.db.close()
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
 
     # ---------------------------------------------------------------- run settings
     def set(self, key: str, value) -> None:
@@ -167,6 +244,8 @@ class Store:
                             f"({', '.join('?' * len(cols))})", vals)
             self.db.execute("INSERT OR REPLACE INTO checkpoints (generation, state, created) VALUES (?, ?, ?)",
                             (generation, json.dumps(state), time.time()))
+            self.db.execute("INSERT OR REPLACE INTO digests (generation, n, sha256) VALUES (?, ?, ?)",
+                            (generation, *self.digest(generation)))
             self.db.execute("DELETE FROM checkpoints WHERE generation < ?", (generation - 2,))
             self.db.execute("COMMIT")
         except BaseException:
@@ -178,7 +257,14 @@ class Store:
         row = self.db.execute("SELECT generation, state FROM checkpoints ORDER BY generation DESC LIMIT 1").fetchone()
         if row is None:
             return None
-        return row["generation"], json.loads(row["state"])
+        try:
+            state = json.loads(row["state"])
+        except (ValueError, RecursionError):
+            state = None
+        if not isinstance(state, dict):
+            raise StoreError(f"{self.path}: damaged store: the checkpoint of generation {row['generation']} "
+                             "is not a JSON object")
+        return row["generation"], state
 
     def generations(self) -> list[sqlite3.Row]:
         return self.db.execute("SELECT * FROM generations ORDER BY generation").fetchall()

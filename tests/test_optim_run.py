@@ -252,6 +252,7 @@ def test_results_pick_the_papers_optimum(reference: Path, tmp_path: Path) -> Non
     # the run's facts stay; its own 18 evaluations go (whether a 3-generation run finds a band
     # walker depends on the bounds and the seed), so the archive holds exactly the candidates below
     store.db.execute("DELETE FROM evaluations")
+    store.db.execute("DELETE FROM digests")  # a synthetic store: its checksums go with the rows
     mean, sd, _ = HUMAN_NET_COT
     cands = [(mean + 0.5 * sd, 0.80), (mean - 0.9 * sd, 0.85), (mean + 3 * sd, 0.95), (mean, 0.70)]
     rng = np.random.default_rng(0)

@@ -139,6 +139,7 @@ def test_a_store_with_pickled_checkpoints_is_refused_for_a_resume(tmp_path: Path
                          "rng_state TEXT, state TEXT, created REAL)")
         store.db.execute("INSERT INTO evaluations (generation, idx, x_hash, x, params, status) "
                          "VALUES (1, 0, 'h', x'00', '{}', 'fell')")
+        store.set("spec", {"participant": None})
     finally:
         store.close()
     store = Store(tmp_path / "old")
