@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -124,8 +123,9 @@ def perturbation_falls(spec: ProblemSpec, u: np.ndarray, sigma: float, n: int) -
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m optim.bound_check", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    from neuromech.cli import Parser, run
+
+    ap = Parser(prog="python -m optim.bound_check", description=__doc__)
     ap.add_argument("--values", required=True, help="JSON {name: value} (or a search's best.json)")
     ap.add_argument("--body", default="nominal", help="nominal, p01, WBDS01, ...")
     ap.add_argument("--near", type=float, default=0.03, help="distance to a bound in unit coordinates")
@@ -136,27 +136,45 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sigma", type=float, default=0.01, help="SD of the random perturbations (unit coordinates)")
     ap.add_argument("--out", default=None, help="write the table as JSON here")
     add_cost_arguments(ap)
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:
-        return int(e.code or 0)
-    data = json.loads(Path(args.values).read_text())
-    values = data.get("values", data)
+    return run(ap.prog, lambda: _main(ap.parse_args(argv)))
+
+
+def _checked(args: argparse.Namespace) -> tuple[dict, list[str], list[float], ProblemSpec]:
+    """The values, probed names, steps and problem of the arguments, every one checked
+    (:class:`neuromech.cli.UsageError` naming the argument)."""
+    from neuromech.cli import UsageError, choices, integer, json_file, number, numbers, output_file
+
+    for flag, v in vars(args).items():
+        if isinstance(v, float):
+            number(f"--{flag.replace('_', '-')}", v, 0.0)
+    number("--near", args.near, 0.0, 0.5)
+    number("--sigma", args.sigma, 0.0, 1.0, lo_open=True)
+    integer("--random", args.random, 0, 100000)
+    integer("--perturb-n", args.perturb_n, 1, 1000)
+    steps = numbers("--steps", args.steps, 0.0, 1.0)
+    if args.out is not None:
+        output_file("--out", args.out, (".json",))
+    data = json_file("--values", args.values)
+    values = data.get("values", data) if isinstance(data, dict) else None
+    if not isinstance(values, dict):
+        raise UsageError(f"--values: {args.values!r}: expected a JSON object of parameter names to values")
     missing = [n for n in OPTIMISED if n not in values]
-    names = args.names.split(",") if args.names else []
-    unknown = [n for n in names if n not in OPTIMISED]
-    if unknown:
-        print(f"{ap.prog}: error: --names: {unknown} are not optimisation parameters", file=sys.stderr)
-        return 2
     if missing:
-        print(f"{ap.prog}: error: {args.values}: missing optimisation parameters {missing}", file=sys.stderr)
-        return 2
-    steps = [float(s) for s in args.steps.split(",")]
+        raise UsageError(f"--values: {args.values}: missing optimisation parameters {missing}")
+    bad = [n for n in OPTIMISED if isinstance(values[n], bool) or not isinstance(values[n], int | float)
+           or not np.isfinite(values[n])]
+    if bad:
+        raise UsageError(f"--values: {args.values}: parameters {bad} must be finite numbers")
+    names = choices("--names", args.names, OPTIMISED) if args.names else []
     try:
         spec = ProblemSpec(participant=args.body, cost=cost_from_arguments(args, args.body))
     except ValueError as e:
-        print(f"{ap.prog}: error: {e}", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
+    return values, names, steps, spec
+
+
+def _main(args: argparse.Namespace) -> int:
+    values, names, steps, spec = _checked(args)
     scaling = Scaling()
     u0 = scaling.encode(np.array([values[n] for n in OPTIMISED], float))
 

@@ -30,7 +30,6 @@ fails the check) within the budgets, 2 for a bad participant, scenario or output
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from dataclasses import replace
@@ -239,47 +238,58 @@ def _stage_best(stage, folder: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m optim.fit", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    """Command line (see the module docstring): every argument and file checked before any
+    search (exit 2 and one line naming it otherwise)."""
+    from neuromech.cli import Parser, UsageError, input_file, integer, output_folder, run
+    from optim.store import StoreError
+
+    ap = Parser(prog="python -m optim.fit", description=__doc__)
     ap.add_argument("--participant", help="a participant TOML ([participant] table), a shipped name (WBDS01, p01) "
                     "or 'nominal'; with --scenario it replaces the scenario's")
     ap.add_argument("--scenario", help="a scenario TOML (optim/scenario.py); default: optim.scenario.default_scenario")
     ap.add_argument("--out", required=True, help="the fit's folder (run the same command again to resume)")
-    ap.add_argument("--workers", type=int, default=None, help="evaluation processes (default: all cores)")
+    ap.add_argument("--workers", default=None, help="evaluation processes, 1-1024 (default: all cores)")
     ap.add_argument("--backend", choices=("serial", "processes"), default=None,
-                    help="where evaluations run (default: the scenario's, processes)")
-    try:
+                    help="where evaluations run: serial or processes (default: the scenario's, processes)")
+
+    def body() -> int:
         args = ap.parse_args(argv)
-    except SystemExit as e:  # a usage error (2) or --help (0)
-        return int(e.code or 0)
-    command = "python -m optim.fit " + " ".join(argv if argv is not None else sys.argv[1:])
-    try:
-        participant = None if args.participant is None else participant_field(args.participant, Path.cwd())
-        if args.scenario:
-            scenario = load_scenario(args.scenario, participant=participant, override=args.participant is not None)
-        elif args.participant is None:
-            raise ConfigError("--participant or --scenario: one is needed")
-        else:
-            scenario = default_scenario(participant)
-        if args.workers is not None or args.backend is not None:
-            b = scenario.backends
-            scenario = replace(scenario, backends=replace(b, backend=args.backend or b.backend,
-                                                          workers=args.workers or b.workers))
+        workers = None if args.workers is None else integer("--workers", args.workers, 1, 1024)
+        output_folder("--out", args.out)
+        if args.scenario is not None:
+            input_file("--scenario", args.scenario, "scenario TOML file")
+        command = "python -m optim.fit " + " ".join(argv if argv is not None else sys.argv[1:])
         try:
-            check_body(scenario.participant, scenario.params)
-        except ValueError as exc:
-            raise ConfigError(f"participant {scenario.participant}: {exc}") from None
+            participant = None if args.participant is None else participant_field(args.participant, Path.cwd())
+            if args.scenario:
+                scenario = load_scenario(args.scenario, participant=participant, override=args.participant is not None)
+            elif args.participant is None:
+                raise ConfigError("--participant or --scenario: one is needed")
+            else:
+                scenario = default_scenario(participant)
+            if workers is not None or args.backend is not None:
+                b = scenario.backends
+                scenario = replace(scenario, backends=replace(b, backend=args.backend or b.backend,
+                                                              workers=workers or b.workers))
+            try:
+                check_body(scenario.participant, scenario.params)
+            except ValueError as exc:
+                raise ConfigError(f"participant {scenario.participant}: {exc}") from None
+        except ConfigError as exc:
+            raise UsageError(str(exc)) from None
         warning = tested_range_warning(scenario.participant)
         if warning:
             print(warning, file=sys.stderr)
-        info = fit(scenario, args.out, command=command)
-    except (ConfigError, FitError) as exc:
-        print(f"{ap.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted: run the same command again to resume", file=sys.stderr)
-        return 130
-    return 0 if info["walker"] else 1
+        try:
+            info = fit(scenario, args.out, command=command)
+        except (ConfigError, FitError, StoreError) as exc:
+            raise UsageError(str(exc)) from None
+        except KeyboardInterrupt:
+            print("interrupted: run the same command again to resume", file=sys.stderr)
+            return 130
+        return 0 if info["walker"] else 1
+
+    return run(ap.prog, body)
 
 
 if __name__ == "__main__":

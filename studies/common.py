@@ -473,23 +473,46 @@ def cycles(e: Entry, study: Study | None = None) -> tuple[dict | None, str | Non
 
 
 def parser(prog: str, description: str) -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog=prog, description=description)
+    """The study scripts' parser (:class:`neuromech.cli.Parser`: one-line usage errors)."""
+    from neuromech.cli import Parser
+
+    ap = Parser(prog=prog, description=description, formatter_class=argparse.HelpFormatter)
     ap.add_argument("--results", default="results", help="results folder with one sub-folder per participant")
     ap.add_argument("--out", default="studies_out", help="output folder for the tables and figures")
-    ap.add_argument("--duration", type=float, default=DURATION, help="re-simulation of each optimum, s (default 20)")
+    ap.add_argument("--duration", default=str(DURATION), help="re-simulation of each optimum, s, in (0, 3600]")
     ap.add_argument("--participants", default=",".join(PARTICIPANTS),
                     help="comma-separated participant names (default: the nine WBDS participants)")
-    ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit per simulation, s")
+    ap.add_argument("--timeout", default="600", help="wall-clock limit per simulation, s, in (0, 1e6]")
     return ap
 
 
+def check_args(args: argparse.Namespace) -> argparse.Namespace:
+    """The study arguments checked (``--results`` an existing folder, ``--out`` a writable one,
+    ``--duration`` and ``--timeout`` in range, each of ``--participants`` shipped or a
+    sub-folder of ``--results``), numbers converted; :class:`neuromech.cli.UsageError` otherwise."""
+    from neuromech.cli import UsageError, existing_folder, number, output_folder
+
+    results = existing_folder("--results", args.results, "results folder")
+    output_folder("--out", args.out)
+    args.duration = number("--duration", args.duration, 0.0, 3600.0, lo_open=True, unit="s")
+    args.timeout = number("--timeout", args.timeout, 0.0, 1e6, lo_open=True, unit="s")
+    names = [n.strip() for n in str(args.participants).split(",") if n.strip()]
+    bad = [n for n in names if n not in PARTICIPANTS and not (results / n).is_dir()]
+    if bad or not names:
+        raise UsageError(f"--participants: unknown {bad or repr(args.participants)}; allowed: "
+                         f"{', '.join(PARTICIPANTS)} or a sub-folder of --results")
+    return args
+
+
 def parse(ap: argparse.ArgumentParser, argv) -> argparse.Namespace | int:
-    """Parsed arguments, or the exit status argparse chose (2 for a bad argument, 0 for --help)
-    so that every ``main(argv)`` returns an int instead of raising SystemExit."""
-    try:
-        return ap.parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 2
+    """Parsed and checked arguments (:func:`check_args`), or the exit status: 2 after one line
+    ``<prog>: error: ...`` for a bad argument, 0 for --help -- so that every ``main(argv)``
+    returns an int instead of raising SystemExit."""
+    from neuromech.cli import run
+
+    got: list = []
+    status = run(ap.prog, lambda: got.append(check_args(ap.parse_args(argv))))
+    return got[0] if got else status
 
 
 def study_from_args(args, log=print) -> Study:
