@@ -9,13 +9,15 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m eom", description=__doc__)
-    ap.add_argument("--backend", default="auto", choices=("auto", "c", "vm"))
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:  # a usage error (2) or --help (0)
-        return int(e.code or 0)
+    """Command line: ``--backend auto|c|vm``; exit 2 and one line for a bad argument."""
+    from neuromech.cli import Parser, run
 
+    ap = Parser(prog="python -m eom", description=__doc__)
+    ap.add_argument("--backend", default="auto", choices=("auto", "c", "vm"), help="auto, c or vm")
+    return run(ap.prog, lambda: _summary(ap.parse_args(argv)))
+
+
+def _summary(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     from eom.body import load_body
     from eom.compile import cache_dir

@@ -61,7 +61,7 @@ def run(prog: str, body: Callable[[], int | None]) -> int:
         try:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
-        except (OSError, ValueError):
+        except (OSError, ValueError, AttributeError):  # no real file descriptor behind stdout
             pass
         return 0
 
