@@ -222,6 +222,8 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
     try:
         try:
             store.lock()
+            if resume and not store.legacy_checkpoints:
+                store.check_spec()
         except StoreError as exc:
             raise SearchError(str(exc)) from None
         if store.count() and not resume:

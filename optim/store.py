@@ -155,15 +155,19 @@ class Store:
         return len(rows), h.hexdigest()
 
     def verify(self) -> None:
-        """The content check on opening: the spec row of a store with evaluations, and every
-        checkpointed generation's evaluations against their checksum; StoreError naming the damage."""
-        if self.count() and self.get("spec") is None:
-            raise StoreError(f"{self.path}: damaged store: the 'spec' row of table 'run' is missing "
-                             f"({self.count()} evaluations without the configuration they were run with)")
+        """The content check on opening: every checkpointed generation's evaluations against their
+        checksum; StoreError naming the damage (see also :meth:`check_spec`)."""
         for g, n, sha in self.db.execute("SELECT generation, n, sha256 FROM digests ORDER BY generation"):
             if self.digest(g) != (n, sha):
                 raise StoreError(f"{self.path}: damaged store: the evaluations of generation {g} were altered "
                                  f"or deleted since its checkpoint (checksum mismatch)")
+
+    def check_spec(self) -> None:
+        """StoreError if the store holds evaluations but not the ``spec`` row (checked before a
+        resume: without it the configuration check would be off)."""
+        if self.count() and self.get("spec") is None:
+            raise StoreError(f"{self.path}: damaged store: the 'spec' row of table 'run' is missing "
+                             f"({self.count()} evaluations without the configuration they were run with)")
 
     def lock(self) -> None:
         """Hold the run folder's lock file (:data:`LOCK_NAME`) until :meth:`close` (or the
