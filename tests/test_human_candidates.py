@@ -1,0 +1,39 @@
+"""The energetics work in progress (issue 15): the committed human-like candidate walker of the
+nominal body (``results/human_candidates/nominal.json``) walks, closes its energy budget, and is
+closer to human walking than the shipped nominal set on the measures of
+:data:`neuromech.mechanisms.HUMAN_TARGETS`: it lands without the shipped set's heel-strike spike
+and holds its trunk upright.  (It does not yet meet every target: see the folder's README.)"""
+
+from pathlib import Path
+
+import pytest
+
+from neuromech import mechanisms as M
+from neuromech import metrics
+
+CANDIDATE = Path(__file__).resolve().parent.parent / "results" / "human_candidates" / "nominal.json"
+
+
+@pytest.fixture(scope="module")
+def candidate_walk():
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+
+    return simulate(load_params(CANDIDATE, None), 20.0)
+
+
+def test_the_human_candidate_walks_in_the_band_and_closes_its_energy_budget(candidate_walk):
+    res = candidate_walk
+    assert res.completed
+    s = metrics.summarize(res)
+    assert 1.2 <= s["speed_m_s"] <= 1.35
+    assert abs(s["energy_balance"]["residual_fraction"]) < 0.01
+    assert s["energy_balance"]["fibre_net_J_per_stride"] > 0
+
+
+def test_the_human_candidate_is_closer_to_people_than_the_shipped_nominal_set(candidate_walk, nominal_walk):
+    new, old = (M.human_measures_of(r, 5.0) for r in (candidate_walk, nominal_walk))
+    assert new["peak_grf_bw"] < 2.5 < old["peak_grf_bw"]
+    assert new["pitch_abs_deg"] < 6.0 < old["pitch_abs_deg"]
+    assert new["cot"] < old["cot"]
+    assert M.human_penalty(candidate_walk, 5.0) < 0.5 * M.human_penalty(nominal_walk, 5.0)
