@@ -21,7 +21,13 @@ from neuromech.params import nominal_params, validate
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
-__all__ = ["NOMINAL", "load_body", "load_params", "load_participant", "sim_parser", "simulate_from_cli"]
+__all__ = ["NOMINAL", "RESULTS", "committed_walker", "load_body", "load_params", "load_participant", "params_file",
+           "sim_parser", "simulate_from_cli"]
+
+#: the committed results, ``results/<participant>/`` (a source checkout; an installed package ships none)
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+#: a shipped participant's own walker, first file found in ``results/<participant>/``
+WALKER_FILES = ("optimum.json", "walker.json")
 
 
 def load_participant(which: int | str | Path):
@@ -62,6 +68,31 @@ def load_body(which: int | str | Path):
     return None if str(which).strip().lower() == NOMINAL else load_participant(which)
 
 
+def committed_walker(which: int | str | Path) -> Path | None:
+    """The committed walker of a shipped participant (``1`` or ``"p01"``: ``results/p01/walker.json``;
+    ``"WBDS01"``: ``results/WBDS01/optimum.json``), or None (a TOML file, ``"nominal"``, a
+    participant without one, or no ``results/`` folder)."""
+    from eom.participant import participant_file
+
+    src = str(which).strip()
+    if not src or src.lower() == NOMINAL or isinstance(which, Path) or src.endswith(".toml") or "/" in src:
+        return None
+    try:
+        stem = participant_file(which).stem
+    except (FileNotFoundError, OSError, ValueError):
+        return None
+    for name in WALKER_FILES:
+        if (RESULTS / stem / name).is_file():
+            return RESULTS / stem / name
+    return None
+
+
+def params_file(participant: int | str | Path, params: str | Path | None) -> Path | None:
+    """The parameter file a command uses: ``params`` when given, else the participant's
+    :func:`committed_walker` (None: the nominal values)."""
+    return Path(params) if params is not None else committed_walker(participant)
+
+
 def _reject_duplicates(pairs):
     out = {}
     for k, v in pairs:
@@ -71,13 +102,19 @@ def _reject_duplicates(pairs):
     return out
 
 
-def load_params(path: str | Path | None, body=None) -> np.ndarray:
+def load_params(path: str | Path | None, body=None, warn: bool = True) -> np.ndarray:
     """Parameters: nominal (with ``body`` segments: a body parameter vector or a participant of
     :func:`load_participant`), overridden by a JSON file ``{"name": value, ...}``; a missing
     file, a folder, invalid JSON, unknown or repeated names, values that are not numbers and
-    out-of-bounds values raise ValueError naming them."""
+    out-of-bounds values raise ValueError naming them.
+
+    The file may record the body it was fitted for (``"_participant"``, see
+    :mod:`neuromech.paramfile`); when ``body`` is a participant (or None, the nominal body) and
+    the file names another, one warning line naming both is printed on stderr (``warn``)."""
+    from neuromech.paramfile import body_mismatch, split_meta
     from neuromech.params import with_values
 
+    participant = body
     if body is not None and hasattr(body, "body_mass_kg"):  # a participant
         from eom.participant import body_params
 
@@ -105,21 +142,62 @@ def load_params(path: str | Path | None, body=None) -> np.ndarray:
             raise ValueError(f"{path}: expected a JSON object of parameter names to values, "
                              f"got {type(values).__name__}")
         try:
+            values, meta = split_meta(values)
             p = with_values(p, values)
         except ValueError as e:
             raise ValueError(f"{path}: {e}") from None
+        if warn and (participant is None or hasattr(participant, "body_mass_kg")):
+            line = body_mismatch(meta, participant, str(path))
+            if line is not None:
+                print(line, file=sys.stderr)
     return validate(p)
+
+
+class _WithDefaults(argparse.HelpFormatter):
+    """Every option's help ends with its default (``(default: 20.0)``) unless it has none."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "%(default)" in text or action.default in (None, False, argparse.SUPPRESS) or action.required:
+            return text
+        return text + " (default: %(default)s)"
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter, _WithDefaults):
+    """``--help``: the description as written, every option with its default."""
+
+
+class WrappedHelpFormatter(_WithDefaults):
+    """``--help``: the description re-wrapped, every option with its default."""
+
+
+def plain_text(doc: str) -> str:
+    """A docstring as plain text for ``--help``: RST roles (``:func:`x```) and literals
+    (````x````) unwrapped, ``::`` blocks introduced by ``:``."""
+    import re
+
+    doc = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", doc)
+    doc = re.sub(r"``([^`]+)``", r"\1", doc)
+    doc = re.sub(r"\s*::\s*$", ":", doc, flags=re.M)
+    return doc.strip()
+
+
+PARTICIPANT_HELP = ("shipped participant number or name (1 = p01, Dorschky et al.'s P01; WBDS01 ...), "
+                    "a TOML file with a [participant] table, or 'nominal' (the 80 kg body)")
+PARAMS_HELP = ("JSON file {name: value} overriding the nominal parameters; default: the participant's "
+               "committed walker (results/<participant>/optimum.json or walker.json), else the nominal values")
 
 
 def sim_parser(prog: str, description: str | None, duration: float = 20.0,
                raw_description: bool = True) -> argparse.ArgumentParser:
     """An argument parser with the options :func:`simulate_from_cli` reads: ``--participant``
-    (default 1), ``--params`` and ``--duration`` (s, default ``duration``)."""
-    kw = {"formatter_class": argparse.RawDescriptionHelpFormatter} if raw_description else {}
-    ap = argparse.ArgumentParser(prog=prog, description=description, **kw)
-    ap.add_argument("--participant", default="1",
-                    help="shipped participant number/name, a TOML file, or 'nominal' (the 80 kg body)")
-    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
+    (default 1), ``--params`` (default: the participant's :func:`committed_walker`) and
+    ``--duration`` (s, default ``duration``); ``description`` is shown as :func:`plain_text`."""
+    text = None if description is None else plain_text(description)
+    cls = HelpFormatter if raw_description else WrappedHelpFormatter
+    ap = argparse.ArgumentParser(prog=prog, description=text, formatter_class=cls)
+    ap.add_argument("--participant", default="1", help=PARTICIPANT_HELP)
+    ap.add_argument("--params", default=None, help=PARAMS_HELP)
     ap.add_argument("--duration", type=float, default=duration, help="simulated time, s")
     return ap
 
@@ -144,7 +222,7 @@ def simulate_from_cli(ap: argparse.ArgumentParser, argv: Sequence[str] | None,
     from neuromech.runner import simulate
 
     try:
-        p = load_params(args.params, load_body(args.participant))
+        p = load_params(params_file(args.participant, args.params), load_body(args.participant))
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ValueError(f"--duration {args.duration}: must be a finite number of seconds > 0")
         if check is not None:

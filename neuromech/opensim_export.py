@@ -437,7 +437,7 @@ def export_result(res, out_dir: str | Path, name: str = "walker", fine: bool = F
 def main(argv: list[str] | None = None) -> int:
     from neuromech.inputs import sim_parser, simulate_from_cli
 
-    ap = sim_parser("python -m neuromech.opensim_export", __doc__)
+    ap = sim_parser("python -m neuromech.opensim_export", __doc__.split("Coordinates (OpenSim")[0])
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--name", default="walker", help="file name stem (default walker)")
     ap.add_argument("--every-step", action="store_true",

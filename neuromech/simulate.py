@@ -1,19 +1,16 @@
-"""The command line of a run: simulate, summarise, write the files, print the summary.
+"""Simulate one walk, summarise it and write timeseries.csv and summary.json into a folder.
 
-::
+    python -m neuromech.simulate --out DIR                         # participant 1 and its walker, 20 s
+    python -m neuromech.simulate --participant WBDS01 --out DIR    # a shipped participant's own walker
+    python -m neuromech.simulate --participant me.toml --params optimum.json --out DIR
+    python -m neuromech.simulate --participant WBDS01 --reference my.csv --out DIR
 
-    python -m neuromech.simulate --participant 1 --params FILE --duration 20 --out DIR
-    python -m neuromech.simulate --participant nominal --duration 20 --out DIR   # the shipped walker
-    neuromech-simulate --participant 1 --params FILE --duration 20 --out DIR
-
-Every bad argument or file gives exit status 2 and one line naming it, before any
-simulation; outputs are written atomically (a folder holds one complete run or nothing new).
-:func:`main` returns the exit status.
-
-This module is the top of the package's imports (it imports the runner, the metrics and the
-writers; nothing imports it).  The runner's names (``simulate``, ``SimResult``,
-``initial_state``, ...) are re-exported here for code written against the former
-``neuromech.simulate``; new code imports them from :mod:`neuromech.runner` (or ``neuromech``).
+Without --params a shipped participant walks with its committed walker
+(results/<participant>/optimum.json or walker.json); a parameter file fitted for another body
+gives a one-line warning.  --reference compares the joint angles (and torques and GRF when the
+file has them) with your own per-cycle data (format: docs/reference-data.md).  A bad argument
+or file gives exit status 2 and one line naming it, before any simulation; the folder is
+replaced atomically (it holds one complete run or nothing new).
 """
 
 from __future__ import annotations
@@ -26,7 +23,7 @@ import sys
 from pathlib import Path
 
 from neuromech.checks import CONFIG_LIMITS
-from neuromech.inputs import load_body, load_params
+from neuromech.inputs import PARAMS_HELP, PARTICIPANT_HELP, HelpFormatter, load_body, load_params, params_file
 from neuromech.runner import (
     FALL_HIP_FRACTION,
     FALL_PITCH,
@@ -44,8 +41,8 @@ from neuromech.runner import (
 from neuromech.walker import SimConfig
 from neuromech.writers import write_outputs
 
+# the runner's names stay importable from here for older code; new code imports neuromech.runner
 __all__ = ["UsageError", "main",
-           # re-exported for code written against the former neuromech.simulate
            "FALL_HIP_FRACTION", "FALL_PITCH", "MAX_DURATION", "RUNAWAY_SPEED", "STATUSES", "SimResult", "Status",
            "Violation", "check_initial_state", "initial_state", "load_params", "simulate", "start_state"]
 
@@ -66,12 +63,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="python -m neuromech.simulate", description=__doc__,
-                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--participant", default="1",
-                    help="shipped participant number or name (1, WBDS01), a TOML file (*.toml), "
-                         "or 'nominal' (the 80 kg body the shipped walker was found for)")
-    ap.add_argument("--params", default=None, help="JSON {name: value} overriding the nominal parameters")
+    ap = _Parser(prog="python -m neuromech.simulate", description=__doc__, formatter_class=HelpFormatter)
+    ap.add_argument("--participant", default="1", help=PARTICIPANT_HELP)
+    ap.add_argument("--params", default=None, help=PARAMS_HELP)
     ap.add_argument("--duration", default="20", help=f"simulated time, s, in (0, {MAX_DURATION:g}]")
     ap.add_argument("--out", required=True, help="output folder (replaced atomically by the new run)")
     ap.add_argument("--plot", action="store_true", help="also write run.png (angles, GRF, pitch)")
@@ -129,7 +123,7 @@ def _check_inputs(args):
     except ValueError as e:
         raise UsageError(f"--participant: {e}") from None
     try:
-        p = load_params(args.params, part)
+        p = load_params(params_file(args.participant, args.params), part)
     except ValueError as e:
         raise UsageError(f"--params: {e}") from None
     return p, cfg, part, duration, out

@@ -21,6 +21,9 @@ if TYPE_CHECKING:
 
 __all__ = ["OUTPUT_FILES", "write_outputs", "write_summary", "write_timeseries"]
 
+#: state columns renamed in ``timeseries.csv`` so that every column name is unique
+STATE_COLUMN_RENAMES = {"time [s]": "state_time [s]"}
+
 #: the files a run writes into its output folder
 OUTPUT_FILES = ("timeseries.csv", "summary.json", "run.png")
 
@@ -49,13 +52,17 @@ def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = 
 
 
 def write_timeseries(res: SimResult, path: str | Path) -> Path:
-    """``path``: CSV with a header row of named columns with units (``time [s]``, every state
-    but the delay buffers, every output) and one row per recorded sample."""
+    """``path``: CSV with a header row of unique named columns with units (``time [s]``, every
+    state but the delay buffers, every output) and one row per recorded sample.  The state's own
+    clock (its ``time`` block, the same instants) is the column ``state_time [s]``."""
     from neuromech.walker import output_layout, state_layout
 
     L, Y = state_layout(res.cfg), output_layout()
-    keep = [k for k, n in enumerate(L.column_names()) if not n.startswith("buf_")]
-    header = ["time [s]"] + [L.column_names()[k] for k in keep] + Y.column_names()
+    names = L.column_names()
+    keep = [k for k, n in enumerate(names) if not n.startswith("buf_")]
+    header = ["time [s]"] + [STATE_COLUMN_RENAMES.get(names[k], names[k]) for k in keep] + Y.column_names()
+    if len(set(header)) != len(header):
+        raise AssertionError(f"duplicate timeseries columns: {sorted({h for h in header if header.count(h) > 1})}")
     path = Path(path)
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)

@@ -90,21 +90,26 @@ def _diff(a: dict, b: dict, prefix: str = "") -> list[str]:
 
 def optimum_values(scenario: Scenario, values: dict[str, float]) -> dict[str, float]:
     """Every non-body parameter of the walker with optimisation ``values`` on the scenario's
-    body: what ``neuromech.simulate --params`` reads."""
+    body, with the body recorded (``"_participant"``, :mod:`neuromech.paramfile`): what
+    ``neuromech.simulate --params`` reads."""
     from eom.params import BODY_PARAM_NAMES
+    from neuromech.inputs import load_body
+    from neuromech.paramfile import with_body
     from neuromech.params import PARAM_NAMES, with_values
 
     p = with_values(check_body(scenario.participant, scenario.params), values)
-    return {n: float(v) for n, v in zip(PARAM_NAMES, p) if n not in BODY_PARAM_NAMES}
+    body = None if scenario.participant is None else load_body(scenario.participant)
+    return with_body({n: float(v) for n, v in zip(PARAM_NAMES, p) if n not in BODY_PARAM_NAMES}, body)
 
 
 def final_check(scenario: Scenario, optimum: dict[str, float], band: tuple[float, float]) -> dict:
     """Re-simulate the walker: 20 s as ``neuromech.simulate`` runs it, 20 s at dt = 0.25 ms, 40 s;
     ``walks`` when each completed at a speed inside ``band``."""
+    from neuromech.paramfile import split_meta
     from neuromech.params import with_values
     from optim.evaluate import Trial, run_trial
 
-    p = with_values(check_body(scenario.participant, scenario.params), optimum)
+    p = with_values(check_body(scenario.participant, scenario.params), split_meta(optimum)[0])
     out: dict = {}
     for name, trial in (("20s", Trial()), ("20s_dt_0.25ms", Trial(dt=2.5e-4)), ("40s", Trial(duration=40.0))):
         m = run_trial(p, trial, 20.0).metrics

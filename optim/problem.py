@@ -61,11 +61,16 @@ class ProblemSpec:
 
 def read_param_file(path: str | Path) -> dict[str, float]:
     """``{name: value}`` of a parameter JSON (as ``python -m neuromech.simulate --params``)."""
+    from neuromech.paramfile import split_meta
     from neuromech.params import PARAM_INDEX
 
     values = json.loads(Path(path).read_text())
     if not isinstance(values, dict):
         raise ValueError(f"{path}: expected a JSON object of parameter names to values")
+    try:
+        values = split_meta(values)[0]  # the recorded body ("_participant") is not a parameter
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
     unknown = sorted(set(values) - set(PARAM_INDEX))
     if unknown:
         raise ValueError(f"{path}: unknown parameter(s) {unknown}")

@@ -249,7 +249,7 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
                                                    f"the step and for twice the duration ({len(rejected)} rejected)")
                 info["robustness_rejected"] = rejected
             params = optimum_params(store, best)
-            opt_file.write_text(json.dumps(params, indent=1) + "\n")
+            opt_file.write_text(json.dumps(_with_body(params, stored_spec(store).participant), indent=1) + "\n")
             info["optimum"] = {c: best[c] for c in (*ARCHIVE_COLUMNS, "status", "time_walked")}
             if rob is not None:
                 info["robustness"] = rob
@@ -259,6 +259,14 @@ def write_results(run_dir: str | Path, results_dir: str | Path, command: str | N
         return info
     finally:
         store.close()
+
+
+def _with_body(params: dict[str, float], participant: str | None) -> dict:
+    """``params`` with the body they were fitted for recorded (:mod:`neuromech.paramfile`)."""
+    from neuromech.inputs import load_body
+    from neuromech.paramfile import with_body
+
+    return with_body(params, None if participant is None else load_body(participant))
 
 
 def _commands(store: Store, sessions: int, command: str | None) -> list[str]:

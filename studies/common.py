@@ -194,7 +194,8 @@ class Study:
             return
         try:
             e.params = load_params(opt, body)
-            e.optimum_values = {str(k): float(v) for k, v in json.loads(opt.read_text(encoding="utf-8")).items()}
+            e.optimum_values = {str(k): float(v) for k, v in json.loads(opt.read_text(encoding="utf-8")).items()
+                                if not str(k).startswith("_")}  # "_participant": the recorded body
         except (ValueError, OSError) as exc:
             e.state, e.reason = "invalid", str(exc)
             return

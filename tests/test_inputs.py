@@ -165,14 +165,14 @@ def _cli_parser():
     return ap
 
 
-def test_simulate_from_cli_simulates_the_loaded_parameters_for_the_duration(monkeypatch):
-    from neuromech.inputs import load_params, load_participant, simulate_from_cli
+def test_simulate_from_cli_simulates_the_participants_committed_walker_for_the_duration(monkeypatch):
+    from neuromech.inputs import committed_walker, load_params, load_participant, simulate_from_cli
 
     calls = []
     monkeypatch.setattr(runner, "simulate", lambda p, duration: calls.append((p, duration)) or "run")
     args, res = simulate_from_cli(_cli_parser(), ["--participant", "WBDS04", "--duration", "0.5"])
     assert res == "run" and args.participant == "WBDS04" and len(calls) == 1
-    np.testing.assert_array_equal(calls[0][0], load_params(None, load_participant("WBDS04")))
+    np.testing.assert_array_equal(calls[0][0], load_params(committed_walker("WBDS04"), load_participant("WBDS04")))
     assert calls[0][1] == 0.5
 
 
