@@ -27,7 +27,7 @@ from eom.params import standing_hip_height, total_mass
 from neuromech import gait, measures
 from neuromech.outcome import Status
 from neuromech.params import PARAM_INDEX, PARAM_NAMES
-from neuromech.reference_data import load_reference
+from neuromech.reference_data import ReferenceData, load_reference
 
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
@@ -138,8 +138,10 @@ def valid_part(res: SimResult) -> SimResult:
     return res
 
 
-def summarize(res: SimResult) -> dict:
-    """The JSON-ready summary of one run (see module docstring).
+def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
+    """The JSON-ready summary of one run (see module docstring); ``R`` against ``reference``
+    when given (a user's data, :func:`neuromech.reference_data.read_reference_csv`, named in
+    ``R_reference``), else against the shipped data.
 
     Never raises on a run :func:`neuromech.runner.simulate` returned: what the run is too
     short or too broken to define is ``None`` (JSON null, never NaN), and ``undefined`` says
@@ -159,6 +161,8 @@ def summarize(res: SimResult) -> dict:
 
     out: dict = {"status": str(res.status), "time_walked_s": float(res.t_end), "fell": bool(res.fell),
                  "cause": res.cause}
+    if reference is not None:
+        out["R_reference"] = reference.name
     empty = dict(distance_m=None, heel_strikes_right=0, heel_strikes_left=0, speed_m_s=None, step_length_m=None,
                  stride_time_s=None, stride_length_m=None, strides_analysed=0,
                  cot_J_per_N_m=dict.fromkeys(MET_MODELS),
@@ -198,7 +202,7 @@ def summarize(res: SimResult) -> dict:
         undefined["cot_J_per_N_m"] = f"distance {dist:.3g} m analysed, at least {MIN_COT_DISTANCE:g} m needed"
     out["cot_J_per_N_m"] = cot
     if len(strides) >= 2:
-        out["R"] = section("R", lambda: correlations(v, strides))
+        out["R"] = section("R", lambda: correlations(v, strides, reference))
         out["energetics"] = section("energetics", lambda: energetics(v, strides))
         out["human"] = section("human", lambda: human_measures(v, strides))
         out["energy_balance"] = section("energy_balance", lambda: energy_balance(v, strides))
@@ -388,23 +392,33 @@ def human_measures(res: SimResult, strides: np.ndarray) -> dict:
     return out
 
 
-def correlations(res: SimResult, strides: np.ndarray) -> dict[str, float]:
-    """R of the right leg's mean cycle against the reference data."""
-    winter, dorschky = load_reference("winter1991"), load_reference("dorschky2019")
+def correlations(res: SimResult, strides: np.ndarray, reference: ReferenceData | None = None) -> dict[str, float]:
+    """R of the right leg's mean cycle against the reference data: the shipped data (angles and
+    GRF Winter 1991, torques Dorschky 2019), or ``reference`` (a user's file,
+    :func:`neuromech.reference_data.read_reference_csv`), which gives R of the quantities it has
+    (the others are None)."""
+    if reference is None:
+        winter, dorschky = load_reference("winter1991"), load_reference("dorschky2019")
+        angle_ref = grf_ref = winter
+        torque_ref = dorschky
+    else:
+        angle_ref = torque_ref = grf_ref = reference
 
     def mean_cycle(sig):
         return gait.cycle_mean_sd(res.t, sig, strides).mean
 
     def r(model, ref, quantity):
+        if quantity not in ref.mean:
+            return None
         return float(gait.max_cross_correlation(mean_cycle(model), ref.model_mean(quantity),
                                                     reference_pct=ref.gait_cycle_pct))
 
     out = {}
     for joint, q in (("hip", "hip_flexion_deg"), ("knee", "knee_flexion_deg"), ("ankle", "ankle_dorsiflexion_deg")):
-        out[f"angle_{joint}"] = r(res.x(f"{joint}_r"), winter, q)
+        out[f"angle_{joint}"] = r(res.x(f"{joint}_r"), angle_ref, q)
     for joint, q in (("hip", "hip_extensor_moment_Nm"), ("knee", "knee_extensor_moment_Nm"),
                      ("ankle", "ankle_plantarflexor_moment_Nm")):
-        out[f"torque_{joint}"] = r(res.y(f"tau_{joint}_r"), dorschky, q)
+        out[f"torque_{joint}"] = r(res.y(f"tau_{joint}_r"), torque_ref, q)
     for axis, q in (("x", "grf_anterior_bw"), ("y", "grf_vertical_bw")):
-        out[f"grf_{axis}"] = r(res.y(f"grf_heel_{axis}_r") + res.y(f"grf_ball_{axis}_r"), winter, q)
+        out[f"grf_{axis}"] = r(res.y(f"grf_heel_{axis}_r") + res.y(f"grf_ball_{axis}_r"), grf_ref, q)
     return out

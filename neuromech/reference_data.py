@@ -46,7 +46,8 @@ from importlib.resources import files
 
 import numpy as np
 
-__all__ = ["DATASETS", "ReferenceData", "load_reference", "model_sign_for"]
+__all__ = ["DATASETS", "USER_QUANTITIES", "ReferenceData", "load_reference", "model_sign_for", "read_reference_csv",
+           "write_reference_csv"]
 
 #: canonical data-set name -> (package data folder, cycle CSV, summary CSV)
 DATASETS: dict[str, tuple[str, str, str]] = {
@@ -196,3 +197,82 @@ def _load_reference(key: str) -> ReferenceData:
         units={q: _unit_of(q) for q in mean},
         summary=summary,
     )
+
+
+# --- your own reference data (docs/reference-data.md) ------------------------------------
+
+#: model signal -> the reference column stem it is compared with (R, eq. 14), by group
+USER_QUANTITIES: dict[str, tuple[str, ...]] = {
+    "angle": ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg"),
+    "torque": ("hip_extensor_moment_Nm", "knee_extensor_moment_Nm", "ankle_plantarflexor_moment_Nm"),
+    "grf": ("grf_anterior_bw", "grf_vertical_bw"),
+}
+_USER_STEMS = tuple(q for group in USER_QUANTITIES.values() for q in group)
+
+
+def read_reference_csv(path) -> ReferenceData:
+    """A user's reference data (docs/reference-data.md): a CSV with ``gait_cycle_pct`` (% of the
+    cycle, 0 = heel strike of the right leg, increasing, in [0, 100)) and ``<quantity>_mean``
+    (``_sd`` optional) columns for the three joint angles (deg, required), and optionally the
+    joint moments (N m, extensor/plantarflexor +) and GRF (body weights).  Lines starting with
+    ``#`` are comments.  A bad file raises ValueError naming the problem."""
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: cannot read: {e}") from None
+    rows = [r for r in csv.reader(line for line in io.StringIO(text) if not line.lstrip().startswith("#")) if r]
+    if not rows:
+        raise ValueError(f"{path}: empty")
+    header, body = [h.strip() for h in rows[0]], rows[1:]
+    allowed = {"gait_cycle_pct"} | {f"{q}_{s}" for q in _USER_STEMS for s in ("mean", "sd")}
+    unknown = [h for h in header if h not in allowed]
+    if unknown:
+        raise ValueError(f"{path}: unknown column(s) {unknown}; allowed: gait_cycle_pct and <quantity>_mean/_sd "
+                         f"for {list(_USER_STEMS)}")
+    if len(set(header)) != len(header):
+        raise ValueError(f"{path}: a column is repeated")
+    need = ["gait_cycle_pct"] + [f"{q}_mean" for q in USER_QUANTITIES["angle"]]
+    missing = [h for h in need if h not in header]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {missing}")
+    cols: dict[str, np.ndarray] = {}
+    for i, h in enumerate(header):
+        try:
+            cols[h] = np.array([float(r[i]) for r in body])
+        except (ValueError, IndexError):
+            raise ValueError(f"{path}: column {h}: every row needs a number") from None
+        if not np.all(np.isfinite(cols[h])):
+            raise ValueError(f"{path}: column {h}: values must be finite")
+    pct = cols.pop("gait_cycle_pct")
+    if pct.size < 4 or np.any(np.diff(pct) <= 0) or pct[0] < 0 or pct[-1] >= 100:
+        raise ValueError(f"{path}: gait_cycle_pct must increase through [0, 100) with at least 4 rows")
+    mean = {q: cols[f"{q}_mean"] for q in _USER_STEMS if f"{q}_mean" in cols}
+    sd = {q: cols.get(f"{q}_sd", np.full_like(pct, np.nan)) for q in mean}
+    for arr in (pct, *mean.values(), *sd.values()):
+        arr.setflags(write=False)
+    return ReferenceData(name=str(path), gait_cycle_pct=pct, mean=mean, sd=sd,
+                         model_sign={q: model_sign_for(q) for q in mean}, units={q: _unit_of(q) for q in mean})
+
+
+def write_reference_csv(path, gait_cycle_pct, mean: dict, sd: dict | None = None):
+    """Write reference data in the format :func:`read_reference_csv` reads (values as ``repr``,
+    so they read back exactly); returns the path."""
+    from pathlib import Path
+
+    path = Path(path)
+    sd = sd or {}
+    names = ["gait_cycle_pct"]
+    for q in mean:
+        names += [f"{q}_mean"] + ([f"{q}_sd"] if q in sd else [])
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for k, pc in enumerate(gait_cycle_pct):
+            row = [repr(float(pc))]
+            for q in mean:
+                row += [repr(float(mean[q][k]))] + ([repr(float(sd[q][k]))] if q in sd else [])
+            w.writerow(row)
+    return path

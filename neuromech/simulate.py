@@ -68,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--params", default=None, help=PARAMS_HELP)
     ap.add_argument("--duration", default="20", help=f"simulated time, s, in (0, {MAX_DURATION:g}]")
     ap.add_argument("--out", required=True, help="output folder (replaced atomically by the new run)")
+    ap.add_argument("--reference", default=None,
+                    help="your own reference data, a CSV of per-cycle mean (and SD) angles, optionally torques "
+                         "and GRF (docs/reference-data.md); default: Winter 1991 and Dorschky 2019")
     ap.add_argument("--plot", action="store_true", help="also write run.png (angles, GRF, pitch)")
     ap.add_argument("--dt", default=str(SimConfig.dt),
                     help="integrator step, s, in [1e-05, 0.005]; the 20 ms and 5 ms delays must be multiples")
@@ -126,7 +129,15 @@ def _check_inputs(args):
         p = load_params(params_file(args.participant, args.params), part)
     except ValueError as e:
         raise UsageError(f"--params: {e}") from None
-    return p, cfg, part, duration, out
+    ref = None
+    if args.reference is not None:
+        from neuromech.reference_data import read_reference_csv
+
+        try:
+            ref = read_reference_csv(args.reference)
+        except ValueError as e:
+            raise UsageError(f"--reference: {e}") from None
+    return p, cfg, part, duration, out, ref
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -134,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = _parser()
     try:
         args = ap.parse_args(argv)
-        p, cfg, part, duration, out = _check_inputs(args)
+        p, cfg, part, duration, out, ref = _check_inputs(args)
     except UsageError as e:
         msg = " ".join(str(e).split())
         print(f"{ap.prog}: error: {msg}", file=sys.stderr)
@@ -142,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as e:  # --help
         return int(e.code or 0)
     res = simulate(p, duration, cfg)
-    summary = write_outputs(res, out, part, plot=args.plot)
+    summary = write_outputs(res, out, part, plot=args.plot, reference=ref)
     print(json.dumps(summary, indent=1, allow_nan=False))
     return 0
 

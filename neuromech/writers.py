@@ -28,9 +28,10 @@ STATE_COLUMN_RENAMES = {"time [s]": "state_time [s]"}
 OUTPUT_FILES = ("timeseries.csv", "summary.json", "run.png")
 
 
-def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = False) -> dict:
+def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = False, reference=None) -> dict:
     """Write ``timeseries.csv``, ``summary.json`` (and with ``plot`` ``run.png``) into
-    ``out_dir``; return the summary.
+    ``out_dir``; return the summary (R against ``reference`` when given, a
+    :class:`neuromech.reference_data.ReferenceData`).
 
     Atomic: the files are written into a temporary folder beside ``out_dir`` and moved in at
     the end, so ``out_dir`` holds one complete run or nothing new.  A folder that holds only
@@ -44,7 +45,7 @@ def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = 
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
     try:
-        summary = _write_files(res, tmp, participant, plot)
+        summary = _write_files(res, tmp, participant, plot, reference)
         _install(tmp, out_dir)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -79,9 +80,9 @@ def write_summary(summary: dict, path: str | Path) -> Path:
     return path
 
 
-def _write_files(res: SimResult, folder: Path, participant, plot: bool) -> dict:
+def _write_files(res: SimResult, folder: Path, participant, plot: bool, reference=None) -> dict:
     write_timeseries(res, folder / "timeseries.csv")
-    summary = summarize(res)
+    summary = summarize(res, reference)
     if participant is not None:
         summary["participant"] = json_ready({"name": participant.name, "body_mass_kg": participant.body_mass_kg,
                                              "height_m": participant.height_m})

@@ -123,6 +123,8 @@ class Cost:
     shape_weight: float = 0.0
     mechanism_weights: tuple[tuple[str, float], ...] = field(default=())
     shape_weights: tuple[tuple[str, float], ...] = field(default=())
+    #: a user's reference data (CSV, docs/reference-data.md) for R of eq. 14; None: Winter 1991
+    reference: str | None = None
 
     def __post_init__(self) -> None:
         if not self.objectives:
@@ -131,7 +133,10 @@ class Cost:
             raise ValueError("a cost needs at least one trial")
 
     def as_json(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if d["reference"] is None:  # the shipped data: stored as before the field existed
+            del d["reference"]
+        return d
 
     @classmethod
     def from_json(cls, d: dict) -> Cost:
@@ -147,7 +152,8 @@ class Cost:
                    stride_s=None if d.get("stride_s") is None else tuple(d["stride_s"]),
                    mechanism_max=d.get("mechanism_max"), shape_weight=float(d.get("shape_weight", 0.0)),
                    mechanism_weights=tuple(tuple(p) for p in d.get("mechanism_weights", ())),
-                   shape_weights=tuple(tuple(p) for p in d.get("shape_weights", ())))
+                   shape_weights=tuple(tuple(p) for p in d.get("shape_weights", ())),
+                   reference=d.get("reference"))
 
 
 # ----------------------------------------------------------------------------- evaluation

@@ -130,24 +130,41 @@ def angle_r_mean(correlations: dict | None) -> float | None:
     return None if any(v is None for v in r) else float(np.mean(r))
 
 
-def r_after(res, t_from: float) -> float | None:
+def user_reference(path: str | None):
+    """The user's reference data of a cost's ``reference`` (parsed once per process), or None."""
+    if path is None:
+        return None
+    from neuromech.reference_data import read_reference_csv
+
+    if path not in _USER_REFERENCES:
+        _USER_REFERENCES[path] = read_reference_csv(path)
+    return _USER_REFERENCES[path]
+
+
+_USER_REFERENCES: dict = {}
+
+
+def r_after(res, t_from: float, reference: str | None = None) -> float | None:
     """:func:`angle_r_mean` of the right leg's strides from the heel strikes at or after ``t_from``
-    (s); None without two heel strikes or when the correlation cannot be computed."""
+    (s), against the shipped data or a user's ``reference`` CSV; None without two heel strikes or
+    when the correlation cannot be computed."""
     try:
         hs = _metrics.gait_events(res)["r"].heel_strike
         hs = hs[hs >= t_from]
-        return angle_r_mean(_metrics.correlations(res, hs)) if hs.size >= 2 else None
+        ref = user_reference(reference)
+        return angle_r_mean(_metrics.correlations(res, hs, ref)) if hs.size >= 2 else None
     except Exception:  # a run too short or too broken to correlate has no R
         return None
 
 
-def metrics_from_result(res, duration: float, shape_weight: float = 0.0) -> Metrics:
+def metrics_from_result(res, duration: float, shape_weight: float = 0.0, reference: str | None = None) -> Metrics:
     """:class:`Metrics` of a finished :class:`neuromech.runner.SimResult` (``shape_weight``:
-    of the mechanism measure, see :func:`mechanism_measure`)."""
+    of the mechanism measure, see :func:`mechanism_measure`; ``reference``: a user's reference
+    CSV for R, default the shipped data)."""
     status = str(res.status)
     if status == "infeasible_start":
         return Metrics.failed(status, str(res.cause), duration)
-    s = _metrics.summarize(res)
+    s = _metrics.summarize(res, user_reference(reference))
     r = {j: _num((s.get("R") or {}).get(f"angle_{j}")) for j in JOINTS}
     r_mean = angle_r_mean(s.get("R"))
     cot = {m: _num((s.get("cot_J_per_N_m") or {}).get(m)) for m in MET_MODELS}
@@ -221,8 +238,8 @@ class Run:
     Steady walk: the second half of the record, from ``res.t[len(res.t) // 2]`` (as the mechanism
     measure).  Every measure is None when the run has no records or cannot define it."""
 
-    def __init__(self, trial: Trial, metrics: Metrics, res=None) -> None:
-        self.trial, self.metrics, self.res = trial, metrics, res
+    def __init__(self, trial: Trial, metrics: Metrics, res=None, reference: str | None = None) -> None:
+        self.trial, self.metrics, self.res, self.reference = trial, metrics, res, reference
         self._penalties: dict = {}
 
     @property
@@ -260,12 +277,12 @@ class Run:
     @cached_property
     def steady_r(self) -> float | None:
         """Mean joint-angle R over the strides of the steady walk (:func:`r_after`)."""
-        return None if self._half is None else r_after(self.res, self.steady_from)
+        return None if self._half is None else r_after(self.res, self.steady_from, self.reference)
 
     @cached_property
     def whole_r(self) -> float | None:
         """Mean joint-angle R over every stride of the record (:func:`r_after` from 0)."""
-        return None if self.res is None else r_after(self.res, 0.0)
+        return None if self.res is None else r_after(self.res, 0.0, self.reference)
 
     def penalty(self, name: str, **kw) -> float | None:
         """:func:`neuromech.mechanisms.mechanism_penalty` (``name = "mechanism"``),
@@ -289,10 +306,12 @@ class Run:
                 "cot": m.cot.get(MET_MODELS[0]), "r_mean": m.r_mean, "mechanism": m.mechanism}
 
 
-def run_trial(p: np.ndarray, trial: Trial, duration: float, shape_weight: float = 0.0) -> Run:
+def run_trial(p: np.ndarray, trial: Trial, duration: float, shape_weight: float = 0.0,
+              reference: str | None = None) -> Run:
     """Simulate ``trial`` of the full parameter vector ``p`` for ``duration`` s (the trial's own
-    duration when it has one) and measure it; never raises for a bad parameter set (a failure is
-    an "error" status without records)."""
+    duration when it has one) and measure it, R against ``reference`` (a user's CSV; default the
+    shipped data); never raises for a bad parameter set (a failure is an "error" status without
+    records)."""
     from neuromech.runner import initial_state, simulate
 
     duration = trial.duration or duration
@@ -300,6 +319,6 @@ def run_trial(p: np.ndarray, trial: Trial, duration: float, shape_weight: float 
         cfg = trial.config()
         x0 = None if trial.speed is None else initial_state(p, cfg, speed=trial.speed)
         res = simulate(np.asarray(p, float), duration, cfg, x0=x0)
-        return Run(trial, metrics_from_result(res, duration, shape_weight), res)
+        return Run(trial, metrics_from_result(res, duration, shape_weight, reference), res, reference)
     except Exception as exc:  # a failed evaluation is a result, not a crash of the search
         return Run(trial, Metrics.failed("error", f"{type(exc).__name__}: {exc}", duration))

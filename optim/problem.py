@@ -117,7 +117,9 @@ class Context:
 
     def run(self, x: np.ndarray, trial: Trial) -> Run:
         """Simulate ``trial`` of design ``x`` (:func:`optim.evaluate.run_trial`)."""
-        return run_trial(self.params(x, trial.body), trial, self.spec.cost.duration, self.spec.cost.shape_weight)
+        cost = self.spec.cost
+        kw = {} if cost.reference is None else {"reference": cost.reference}
+        return run_trial(self.params(x, trial.body), trial, cost.duration, cost.shape_weight, **kw)
 
     def warm_up(self) -> None:
         from optim.evaluate import warm_up

@@ -171,7 +171,8 @@ def robustness(store: Store, row, duration: float = 20.0) -> dict:
     out = {}
     for name, trial in (("half_step", Trial(dt=dt / 2, duration=duration)),
                         ("double_duration", Trial(dt=dt, duration=2 * duration))):
-        m = run_trial(p, trial, duration, spec.cost.shape_weight).metrics
+        kw = {} if spec.cost.reference is None else {"reference": spec.cost.reference}
+        m = run_trial(p, trial, duration, spec.cost.shape_weight, **kw).metrics
         out[name] = {"dt": trial.dt, "duration": trial.duration, "status": m.status, "cause": m.cause,
                      "time_walked": m.time_walked, "speed": m.speed, "cot_krishnaswamy2011": m.cot["krishnaswamy2011"],
                      "r_mean": m.r_mean, "mechanism": m.mechanism}

@@ -55,7 +55,9 @@ relative to the file)::
 Other stage keys: ``dt`` (s, the step of a trial without its own), ``mechanism_weights`` and
 ``shape_weights`` (tables overriding the penalties' part weights by name), ``design`` (a table
 ``{name = [lower, upper]}``: search one of the 28 in narrower bounds, or add another table
-parameter, e.g. a control law's gain, to the design; :func:`optim.space.design_scaling`). A bad file raises
+parameter, e.g. a control law's gain, to the design; :func:`optim.space.design_scaling`),
+``reference`` (a CSV of your own per-cycle angles, docs/reference-data.md: R of eq. 14 is then
+measured against it instead of Winter's data; a path relative to the scenario file). A bad file raises
 :class:`ScenarioError` naming the field and what is allowed.  :func:`default_scenario` is the
 scenario ``python -m optim.fit`` runs without ``--scenario``.
 """
@@ -93,7 +95,7 @@ class ScenarioError(ConfigError):
 TOP_KEYS = ("participant", "start", "params", "stage", *BACKEND_KEYS)
 STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "duration", "dt", "band", "stride_s",
               "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight", "mechanism_weights",
-              "shape_weights", "budget", "design")
+              "shape_weights", "budget", "design", "reference")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
 TRIAL_KEYS = ("body", "speed", "dt", "duration")
 #: a stage's budget where its table does not say (NSGA-II: the paper's stall rule; CMA-ES, whose
@@ -252,6 +254,15 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
         ckw["mechanism_weights"] = _weights(d["mechanism_weights"], f"{where}.mechanism_weights", MECHANISM_WEIGHTS)
     if "shape_weights" in d:
         ckw["shape_weights"] = _weights(d["shape_weights"], f"{where}.shape_weights", SHAPE_WEIGHTS)
+    if "reference" in d:
+        from neuromech.reference_data import read_reference_csv
+
+        path = path_field(f"{where}.reference", d["reference"], base, True)
+        try:
+            read_reference_csv(path)
+        except ValueError as e:
+            raise ScenarioError(f"{where}.reference: {e}") from None
+        ckw["reference"] = str(path)
     kw: dict = {"name": name, "algorithm": d["algorithm"], "cost": Cost(**ckw)}
     if "design" in d:
         kw["design"] = _design(d["design"], f"{where}.design")
