@@ -36,6 +36,7 @@ import importlib
 _API = {
     "load_participant": ("neuromech.inputs", "load_participant"),
     "load_params": ("neuromech.inputs", "load_params"),
+    "committed_walker": ("neuromech.inputs", "committed_walker"),
     "run": ("neuromech.runner", "simulate"),
     "SimResult": ("neuromech.runner", "SimResult"),
     "SimConfig": ("neuromech.walker", "SimConfig"),

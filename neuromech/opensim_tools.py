@@ -22,7 +22,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["OpenSimError", "inverse_dynamics", "model_info", "opensim_available"]
+__all__ = ["OpenSimError", "inverse_dynamics", "main", "model_info", "opensim_available"]
 
 
 class OpenSimError(RuntimeError):
@@ -92,7 +92,19 @@ def _worker(argv: list[str]) -> int:
     return 0
 
 
+def main(argv: list[str] | None = None) -> int:
+    """The worker's command line (``version``, ``model-info OSIM``, ``inverse-dynamics SETUP``),
+    run by the functions above in their own process; returns the exit status."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] in ("-h", "--help"):
+        print("usage: python -m neuromech.opensim_tools {version | model-info OSIM | inverse-dynamics SETUP}\n"
+              "Runs OpenSim in this process; casadi must not be loaded in it.")
+        return 0 if argv else 2
+    if "casadi" in sys.modules:
+        print("neuromech.opensim_tools: casadi is loaded in this process; call the functions instead", file=sys.stderr)
+        return 2
+    return _worker(argv)
+
+
 if __name__ == "__main__":
-    if "casadi" in sys.modules:  # pragma: no cover - a guard for the rule above
-        raise SystemExit("neuromech.opensim_tools worker: casadi is loaded; run it as its own process")
-    sys.exit(_worker(sys.argv[1:]))
+    sys.exit(main())

@@ -46,7 +46,7 @@ __all__ = ["FALL_HIP_FRACTION", "FALL_PITCH", "MAX_DURATION", "RUNAWAY_SPEED", "
 MAX_DURATION = 3600.0
 
 
-@dataclass
+@dataclass(repr=False)
 class SimResult:
     """Recorded samples (``t``, states ``X`` [n x nx], outputs ``Y`` [n x ny]) and outcome.
 
@@ -78,6 +78,12 @@ class SimResult:
     def completed(self) -> bool:
         """``status == "completed"``: the whole duration with finite, physical samples."""
         return self.status == Status.COMPLETED
+
+    def __repr__(self) -> str:
+        """One line: outcome, time, records (``print(res)`` does not print the arrays)."""
+        how = "" if self.completed else f" ({self.cause})"
+        return (f"SimResult({self.status}{how} at t = {self.t_end:.3f} s; {len(self.t)} samples of "
+                f"{self.X.shape[1]} states and {self.Y.shape[1]} outputs, dt = {self.cfg.dt} s)")
 
     def x(self, name: str) -> np.ndarray:
         return self.X[:, self.x_names.index(name)]

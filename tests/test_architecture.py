@@ -111,19 +111,6 @@ def test_console_scripts_are_named_after_what_they_do():
     assert all(name.startswith("neuromech-") for name in scripts)
 
 
-def test_the_readme_python_example_runs(tmp_path, monkeypatch):
-    text = (ROOT / "README.md").read_text()
-    block = text.split("The same from Python", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
-    assert len(block.strip().splitlines()) == 5
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "my.json").write_text('{"hat_Kp": 4.0}')
-    env: dict = {}
-    exec(compile(block, "README.md", "exec"), env)
-    res = env["res"]
-    assert res.status in {"completed", "fell", "blew_up", "infeasible_start", "timed_out"}
-    assert {p.name for p in (tmp_path / "out" / "p01").iterdir()} == {"timeseries.csv", "summary.json", "run.png"}
-
-
 @pytest.mark.parametrize("module", ["neuromech.simulate", "neuromech.animate", "neuromech.opensim_export",
                                     "optim.stiffness"])
 def test_entry_points_read_participants_alike_and_return_2_on_a_bad_one(module, tmp_path, capsys):

@@ -183,8 +183,8 @@ def test_the_fit_participants_recipe_is_one_scenario_per_participant(capsys) -> 
     assert "WBDS99" in capsys.readouterr().err
 
 
-def test_the_readme_scenario_example_parses(tmp_path: Path) -> None:
-    text = (ROOT / "README.md").read_text().split("A scenario file (`--scenario fit.toml`", 1)[1]
+def test_the_documented_scenario_example_parses(tmp_path: Path) -> None:
+    text = (ROOT / "docs" / "optimisation.md").read_text().split("A scenario file (`--scenario fit.toml`", 1)[1]
     block = text.split("```toml\n", 1)[1].split("```", 1)[0]
     (tmp_path / "my.toml").write_text(ME)
     (tmp_path / "fit.toml").write_text(block)
