@@ -82,7 +82,7 @@ def write_summary(summary: dict, path: str | Path) -> Path:
 
 def _write_files(res: SimResult, folder: Path, participant, plot: bool, reference=None) -> dict:
     write_timeseries(res, folder / "timeseries.csv")
-    summary = summarize(res, reference)
+    summary = summarize(res) if reference is None else summarize(res, reference)
     if participant is not None:
         summary["participant"] = json_ready({"name": participant.name, "body_mass_kg": participant.body_mass_kg,
                                              "height_m": participant.height_m})
