@@ -444,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
     from neuromech.inputs import sim_inputs, sim_parser
     from neuromech.runner import simulate
 
-    ap = sim_parser("python -m neuromech.opensim_export", __doc__)
+    ap = sim_parser("python -m neuromech.opensim_export", __doc__.split("Coordinates (OpenSim")[0])
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--name", default="walker", help="file name stem inside --out (letters, digits, _ - .)")
     ap.add_argument("--every-step", action="store_true",

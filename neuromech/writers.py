@@ -19,13 +19,17 @@ if TYPE_CHECKING:
 
 __all__ = ["OUTPUT_FILES", "write_outputs", "write_summary", "write_timeseries"]
 
+#: state columns renamed in ``timeseries.csv`` so that every column name is unique
+STATE_COLUMN_RENAMES = {"time [s]": "state_time [s]"}
+
 #: the files a run writes into its output folder
 OUTPUT_FILES = ("timeseries.csv", "summary.json", "run.png")
 
 
-def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = False) -> dict:
+def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = False, reference=None) -> dict:
     """Write ``timeseries.csv``, ``summary.json`` (and with ``plot`` ``run.png``) into
-    ``out_dir``; return the summary.
+    ``out_dir``; return the summary (R against ``reference`` when given, a
+    :class:`neuromech.reference_data.ReferenceData`).
 
     Atomic: the files are written into a temporary folder beside ``out_dir`` and moved in at
     the end, so ``out_dir`` holds one complete run or nothing new.  A folder that holds only
@@ -36,19 +40,23 @@ def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = 
     if out_dir.exists() and not out_dir.is_dir():
         raise ValueError(f"{out_dir} exists and is not a folder")
     with atomic_folder(out_dir, OUTPUT_FILES) as tmp:
-        summary = _write_files(res, tmp, participant, plot)
+        summary = _write_files(res, tmp, participant, plot, reference)
     return summary
 
 
 
 def write_timeseries(res: SimResult, path: str | Path) -> Path:
-    """``path``: CSV with a header row of named columns with units (``time [s]``, every state
-    but the delay buffers, every output) and one row per recorded sample."""
+    """``path``: CSV with a header row of unique named columns with units (``time [s]``, every
+    state but the delay buffers, every output) and one row per recorded sample.  The state's own
+    clock (its ``time`` block, the same instants) is the column ``state_time [s]``."""
     from neuromech.walker import output_layout, state_layout
 
     L, Y = state_layout(res.cfg), output_layout()
-    keep = [k for k, n in enumerate(L.column_names()) if not n.startswith("buf_")]
-    header = ["time [s]"] + [L.column_names()[k] for k in keep] + Y.column_names()
+    names = L.column_names()
+    keep = [k for k, n in enumerate(names) if not n.startswith("buf_")]
+    header = ["time [s]"] + [STATE_COLUMN_RENAMES.get(names[k], names[k]) for k in keep] + Y.column_names()
+    if len(set(header)) != len(header):
+        raise AssertionError(f"duplicate timeseries columns: {sorted({h for h in header if header.count(h) > 1})}")
     path = Path(path)
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -65,9 +73,9 @@ def write_summary(summary: dict, path: str | Path) -> Path:
     return path
 
 
-def _write_files(res: SimResult, folder: Path, participant, plot: bool) -> dict:
+def _write_files(res: SimResult, folder: Path, participant, plot: bool, reference=None) -> dict:
     write_timeseries(res, folder / "timeseries.csv")
-    summary = summarize(res)
+    summary = summarize(res) if reference is None else summarize(res, reference)
     if participant is not None:
         summary["participant"] = json_ready({"name": participant.name, "body_mass_kg": participant.body_mass_kg,
                                              "height_m": participant.height_m})

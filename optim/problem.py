@@ -61,6 +61,7 @@ class ProblemSpec:
 
 def read_param_file(path: str | Path) -> dict[str, float]:
     """``{name: value}`` of a parameter JSON (as ``python -m neuromech.simulate --params``)."""
+    from neuromech.paramfile import split_meta
     from neuromech.params import PARAM_INDEX
 
     try:
@@ -75,6 +76,10 @@ def read_param_file(path: str | Path) -> dict[str, float]:
         raise ValueError(f"{path}: invalid JSON: nested too deeply") from None
     if not isinstance(values, dict):
         raise ValueError(f"{path}: expected a JSON object of parameter names to values")
+    try:
+        values = split_meta(values)[0]  # the recorded body ("_participant") is not a parameter
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
     unknown = sorted(set(values) - set(PARAM_INDEX))
     if unknown:
         raise ValueError(f"{path}: unknown parameter(s) {unknown}")
@@ -125,7 +130,9 @@ class Context:
 
     def run(self, x: np.ndarray, trial: Trial) -> Run:
         """Simulate ``trial`` of design ``x`` (:func:`optim.evaluate.run_trial`)."""
-        return run_trial(self.params(x, trial.body), trial, self.spec.cost.duration, self.spec.cost.shape_weight)
+        cost = self.spec.cost
+        kw = {} if cost.reference is None else {"reference": cost.reference}
+        return run_trial(self.params(x, trial.body), trial, cost.duration, cost.shape_weight, **kw)
 
     def warm_up(self) -> None:
         from optim.evaluate import warm_up

@@ -173,7 +173,8 @@ def robustness(store: Store, row, duration: float = 20.0) -> dict:
     out = {}
     for name, trial in (("half_step", Trial(dt=dt / 2, duration=duration)),
                         ("double_duration", Trial(dt=dt, duration=2 * duration))):
-        m = run_trial(p, trial, duration, spec.cost.shape_weight).metrics
+        kw = {} if spec.cost.reference is None else {"reference": spec.cost.reference}
+        m = run_trial(p, trial, duration, spec.cost.shape_weight, **kw).metrics
         out[name] = {"dt": trial.dt, "duration": trial.duration, "status": m.status, "cause": m.cause,
                      "time_walked": m.time_walked, "speed": m.speed, "cot_krishnaswamy2011": m.cot["krishnaswamy2011"],
                      "r_mean": m.r_mean, "mechanism": m.mechanism}
@@ -260,12 +261,20 @@ def _write_into(store: Store, results_dir: Path, command: str | None, human: tup
                                                f"the step and for twice the duration ({len(rejected)} rejected)")
             info["robustness_rejected"] = rejected
         params = optimum_params(store, best)
-        opt_file.write_text(json.dumps(params, indent=1) + "\n")
+        opt_file.write_text(json.dumps(_with_body(params, stored_spec(store).participant), indent=1) + "\n")
         info["optimum"] = {c: best[c] for c in (*ARCHIVE_COLUMNS, "status", "time_walked")}
         if rob is not None:
             info["robustness"] = rob
     (results_dir / "run.json").write_text(json.dumps(info, indent=1, default=_default) + "\n")
     return info
+
+
+def _with_body(params: dict[str, float], participant: str | None) -> dict:
+    """``params`` with the body they were fitted for recorded (:mod:`neuromech.paramfile`)."""
+    from neuromech.inputs import load_body
+    from neuromech.paramfile import with_body
+
+    return with_body(params, None if participant is None else load_body(participant))
 
 
 def _commands(store: Store, sessions: int, command: str | None) -> list[str]:
