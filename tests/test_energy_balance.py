@@ -68,3 +68,26 @@ def test_a_committed_optimum_closes_its_energy_budget():
     p = load_params("results/WBDS04/optimum.json", load_participant("WBDS04"))
     eb = _balance(simulate(p, 20.0))
     assert abs(eb["residual_fraction"]) < 0.01 and eb["fibre_net_J_per_stride"] > 0, eb
+
+
+def test_the_peak_vertical_grf_is_every_steps_not_only_the_records():
+    """The summary's per-stride GRF peak (a running peak in the state) equals the peak over every
+    step, which a record of every step shows, and exceeds what the 5-ms records show."""
+    from neuromech.params import nominal_params
+    from neuromech.runner import simulate
+    from neuromech.walker import SimConfig
+
+    p = nominal_params()
+    coarse = simulate(p, 6.0)
+    fine = simulate(p, 6.0, SimConfig(substeps=1, n_record=1000))
+    strides = metrics.analysed_strides(metrics.gait_events(coarse)["r"].heel_strike)
+    weight = metrics.body_weight(p)
+    peak = metrics.human_measures(coarse, strides)["peak_grf_bw"]
+    fy_fine = fine.y("grf_heel_y_r") + fine.y("grf_ball_y_r")
+    fy_coarse = coarse.y("grf_heel_y_r") + coarse.y("grf_ball_y_r")
+    per_stride_fine, per_stride_coarse = [], []
+    for a, b in zip(strides[:-1], strides[1:]):
+        per_stride_fine.append(fy_fine[(fine.t > a - 0.01) & (fine.t < b - 0.05)].max() / weight)
+        per_stride_coarse.append(fy_coarse[(coarse.t > a - 0.01) & (coarse.t < b - 0.05)].max() / weight)
+    assert peak == pytest.approx(float(np.median(per_stride_fine)), rel=1e-6)
+    assert peak > float(np.median(per_stride_coarse))
