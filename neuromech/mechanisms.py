@@ -260,6 +260,8 @@ HUMAN_TARGETS = (
     ("ankle_work_pos_J_per_kg", 0.35, "min", 0.35),  # positive ankle work per stride (J/kg); human 0.4-0.55
     ("hip_work_pos_J_per_kg", 0.25, "max", 0.25),    # positive hip work per stride (J/kg); human 0.1-0.2
     ("hip_minus_ankle_work_J_per_kg", 0.0, "max", 0.35),  # the ankle, not the hip, propels
+    ("limit_work_J_per_kg", 0.05, "max", 0.1),       # work the soft joint limits absorb per stride (J/kg):
+                                                     # a free brake (the knee slammed straight in late swing)
 )
 
 
@@ -275,6 +277,7 @@ def human_measures_of(res: SimResult, t_from: float) -> dict[str, float]:
         raise ValueError(f"{len(strides)} right heel strikes after {t_from} s, at least 3 needed")
     st = h.t[strides]
     m = metrics.human_measures(h, st)
+    limits = metrics.energy_balance(h, st)["works_J_per_stride"]["joint_limits"]
     i0, i1 = (int(np.searchsorted(h.t, s)) for s in (st[0], st[-1]))
     return {"cot": metrics.cost_of_transport(h, "krishnaswamy2011", i0, i1),
             "peak_grf_bw": m["peak_grf_bw"] if m["peak_grf_bw"] is not None else 10.0,
@@ -282,7 +285,8 @@ def human_measures_of(res: SimResult, t_from: float) -> dict[str, float]:
             "hip_mean_abs_diff_deg": abs(m["hip_mean_minus_winter_deg"]),
             "ankle_work_pos_J_per_kg": m["ankle_work_pos_J_per_kg"],
             "hip_work_pos_J_per_kg": m["hip_work_pos_J_per_kg"],
-            "hip_minus_ankle_work_J_per_kg": m["hip_work_pos_J_per_kg"] - m["ankle_work_pos_J_per_kg"]}
+            "hip_minus_ankle_work_J_per_kg": m["hip_work_pos_J_per_kg"] - m["ankle_work_pos_J_per_kg"],
+            "limit_work_J_per_kg": -limits / metrics.body_mass(h.p)}
 
 
 def human_penalty(res: SimResult, t_from: float) -> float:
