@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import math
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from neuromech import mtu, muscle
 from neuromech.checks import real_number
+from neuromech.environment import Ground, Perturbations, Push, as_perturbations
 from neuromech.outcome import (
     FALL_HIP_FRACTION,
     FALL_PITCH,
@@ -201,18 +202,20 @@ class _ChunkCall:
 
     def __init__(self, f) -> None:
         self.buf, self.trigger = f.buffer()
-        self.x, self.p = np.zeros(f.nnz_in(0)), np.zeros(f.nnz_in(1))
+        self.x = np.zeros(f.nnz_in(0))
+        self.args = [np.zeros(f.nnz_in(i)) for i in range(1, f.n_in())]  # p (and e), one per sample
         self.X, self.Y = np.zeros(f.nnz_out(0)), np.zeros(f.nnz_out(1))
         self.nx, self.ny = f.size1_out(0), f.size1_out(1)
-        self.np = f.size1_in(1)
-        for i, a in enumerate((self.x, self.p)):
+        self.sizes = [f.size1_in(i) for i in range(1, f.n_in())]
+        for i, a in enumerate((self.x, *self.args)):
             self.buf.set_arg(i, memoryview(a))
         for i, a in enumerate((self.X, self.Y)):
             self.buf.set_res(i, memoryview(a))
 
-    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, x: np.ndarray, *args: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.x[:] = x
-        self.p[:] = np.tile(p, self.p.size // self.np)  # the chunk maps p over its samples
+        for buf, a, n in zip(self.args, args, self.sizes):
+            buf[:] = np.tile(a, buf.size // n)  # the chunk maps p (and e) over its samples
         self.trigger()
         return self.X.reshape(-1, self.nx).copy(), self.Y.reshape(-1, self.ny).copy()
 
@@ -223,7 +226,7 @@ _CHUNK_CALLS: dict[int, tuple] = {}
 def _chunk_call(f) -> _ChunkCall:
     """The buffered call of compiled chunk ``f``, made once per function and process."""
     if not hasattr(f, "buffer"):  # any other callable returning (X, Y) with samples as columns
-        return lambda x, p: tuple(np.array(a).T for a in f(x, p))
+        return lambda x, *args: tuple(np.array(a).T for a in f(x, *args))
     key = id(f)
     if key not in _CHUNK_CALLS or _CHUNK_CALLS[key][0] is not f:
         _CHUNK_CALLS[key] = (f, _ChunkCall(f))
@@ -254,14 +257,18 @@ def _check_x0(x0, n: int) -> np.ndarray:
 
 
 def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None,
-             x0: np.ndarray | None = None, backend: str = "auto", timeout: float | None = None) -> SimResult:
+             x0: np.ndarray | None = None, backend: str = "auto", timeout: float | None = None,
+             perturbations: Perturbations | Push | list[Push] | Ground | None = None) -> SimResult:
     """Simulate ``duration`` seconds (or until the run falls or blows up) with parameters ``p``.
 
     ``x0``: initial state (default :func:`initial_state`, checked for isometric muscle
     equilibrium; a given ``x0`` is checked for finite, physical values only); ``timeout``:
-    wall-clock limit in seconds (checked between chunks; ``None`` = none).  Wrong types or
-    values of the arguments raise ValueError naming the argument; every accepted run returns
-    a :class:`SimResult` with its :class:`Status`.
+    wall-clock limit in seconds (checked between chunks; ``None`` = none); ``perturbations``:
+    pushes on the trunk, a ground profile, a slope (:class:`neuromech.environment.Perturbations`,
+    or a ``Push``, a list of them, a ``Ground``), run by the walker compiled with the
+    environment input (``cfg`` then gets the push slots and ground knots they need; the result's
+    ``cfg`` says which).  Wrong types or values of the arguments raise ValueError naming the
+    argument; every accepted run returns a :class:`SimResult` with its :class:`Status`.
     """
     p = validate(p)
     duration = real_number("duration", duration, 0.0, MAX_DURATION, lo_open=True, unit="s")
@@ -274,6 +281,7 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
         raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
     if timeout is not None:
         timeout = real_number("timeout", timeout, 0.0, math.inf, lo_open=True, unit="s")
+    cfg, env = _environment(perturbations, duration, cfg)
     L = state_layout(cfg)
     if x0 is not None:
         x0 = _check_x0(x0, L.size)
@@ -288,7 +296,7 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
         x = np.full(L.size, np.nan)
     with np.errstate(all="ignore"):
         try:
-            y = np.array(fns["outputs"](x, p), float).ravel()
+            y = np.array(fns["outputs"](x, p, *env), float).ravel()
         except RuntimeError as e:
             y, why = np.full(ny, np.nan), why or f"outputs of the initial state failed: {e}"
     checker = SampleChecker(p, cfg)
@@ -312,7 +320,7 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
                 status, cause = Status.TIMED_OUT, (f"wall-clock limit of {timeout:g} s reached after "
                                                    f"{t_prev:.3f} s of simulated time")
                 break
-            Xc, Yc = _chunk_call(fns["chunk"])(x, p)
+            Xc, Yc = _chunk_call(fns["chunk"])(x, p, *env)
             m = min(cfg.n_record, n_total - done)
             Xc, Yc = Xc[:m], Yc[:m]
             tc = (done + 1 + np.arange(m)) * rec
@@ -323,7 +331,7 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
                 ts.append(tc[:i])
                 Xs.append(Xc[:i])
                 Ys.append(Yc[:i])
-                ref = _refine(fns, p, checker, x_before, t_before, cfg.substeps, cfg.dt)
+                ref = _refine(fns, p, checker, x_before, t_before, cfg.substeps, cfg.dt, env=env)
                 tv, xv, yv, v = ref if ref is not None else (tc[i], Xc[i], Yc[i], v)
                 ts.append(np.array([tv]))
                 Xs.append(xv[None])
@@ -338,7 +346,7 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
             # steps between the last sample on the grid and the duration
             k = int(math.floor((duration - t_prev) / cfg.dt + 1e-6))
             if k > 0:
-                ref = _refine(fns, p, checker, x, t_prev, k, cfg.dt, keep_last=True)
+                ref = _refine(fns, p, checker, x, t_prev, k, cfg.dt, keep_last=True, env=env)
                 tv, xv, yv, v = ref
                 ts.append(np.array([tv]))
                 Xs.append(xv[None])
@@ -352,7 +360,28 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
     return SimResult(t=t, X=X, Y=Y, status=status, cause=cause, t_end=t_end, cfg=cfg, p=p, **names)
 
 
-def _refine(fns, p, checker: SampleChecker, x, t0: float, n_steps: int, dt: float, keep_last: bool = False):
+def _environment(perturbations, duration: float, cfg: SimConfig) -> tuple[SimConfig, tuple]:
+    """The configuration and the extra chunk arguments (``()`` or ``(e,)``) of a run with
+    ``perturbations`` (ValueError naming a bad one)."""
+    try:
+        pert = as_perturbations(perturbations)
+        if pert is not None:
+            pert.check(duration)
+    except ValueError as e:
+        raise ValueError(f"perturbations: {e}") from None
+    if pert is None and cfg.perturbable:
+        pert = Perturbations()
+    if pert is None or (pert.empty and not cfg.perturbable):
+        return cfg, ()
+    n_push, n_knots = pert.slots()
+    if cfg.push_slots < len(pert.pushes) or (pert.ground is not None and cfg.ground_knots < len(pert.ground.x)) \
+            or not cfg.perturbable:
+        cfg = replace(cfg, push_slots=max(cfg.push_slots, n_push), ground_knots=max(cfg.ground_knots, n_knots))
+    return cfg, (pert.vector(cfg.push_slots, cfg.ground_knots, cfg.dt),)
+
+
+def _refine(fns, p, checker: SampleChecker, x, t0: float, n_steps: int, dt: float, keep_last: bool = False,
+            env: tuple = ()):
     """Step from state ``x`` at ``t0`` one integration step at a time (at most ``n_steps``),
     checking each: ``(t, x, y, Violation)`` of the first failing step; with ``keep_last``
     the last step's ``(t, x, y, None)`` if none fails; else None.  Accumulator rates are taken
@@ -360,8 +389,8 @@ def _refine(fns, p, checker: SampleChecker, x, t0: float, n_steps: int, dt: floa
     step, outputs = fns["step"], fns["outputs"]
     xn = x
     for k in range(1, n_steps + 1):
-        xn = np.array(step(xn, p), float).ravel()
-        yn = np.array(outputs(xn, p), float).ravel()
+        xn = np.array(step(xn, p, *env), float).ravel()
+        yn = np.array(outputs(xn, p, *env), float).ravel()
         tk = t0 + k * dt
         v = checker.first(np.array([tk]), xn[None], yn[None], t_prev=t0, x_prev=x)
         if v is not None:

@@ -4,11 +4,15 @@
     python -m neuromech.simulate --participant WBDS01 --out DIR    # a shipped participant's own walker
     python -m neuromech.simulate --participant me.toml --params optimum.json --out DIR
     python -m neuromech.simulate --participant WBDS01 --reference my.csv --out DIR
+    python -m neuromech.simulate --push 5,0.1,100 --push 9,0.1,-100 --out DIR   # pushes on the trunk
+    python -m neuromech.simulate --ground steps.csv --slope 2 --out DIR          # a profile, uphill 2 deg
 
 Without --params a shipped participant walks with its committed walker
 (results/<participant>/optimum.json or walker.json); a parameter file fitted for another body
 gives a one-line warning.  --reference compares the joint angles (and torques and GRF when the
-file has them) with your own per-cycle data (format: docs/reference-data.md).  A bad argument
+file has them) with your own per-cycle data (format: docs/reference-data.md).  --push, --ground
+and --slope perturb the walk (neuromech/environment.py: a force on the trunk's centre of mass,
+a piecewise-linear ground height under the heels and balls, tilted gravity for a slope).  A bad argument
 or file gives exit status 2 and one line naming it, before any simulation; the folder is
 replaced atomically (it holds one complete run or nothing new).
 """
@@ -20,7 +24,7 @@ import json
 import sys
 
 from neuromech.checks import CONFIG_LIMITS
-from neuromech.cli import Parser, UsageError, integer, number, output_folder, run
+from neuromech.cli import Parser, UsageError, input_file, integer, number, numbers, output_folder, run
 from neuromech.inputs import PARAMS_HELP, PARTICIPANT_HELP, HelpFormatter, load_body, load_params, params_file
 from neuromech.runner import (
     FALL_HIP_FRACTION,
@@ -58,7 +62,44 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--dt", default=str(SimConfig.dt),
                     help="integrator step, s, in [1e-05, 0.005]; the 20 ms and 5 ms delays must be multiples")
     ap.add_argument("--record-every", default=str(SimConfig.substeps), help="steps per recorded sample, 1-1000")
+    ap.add_argument("--push", action="append", default=[], metavar="AT,DURATION,FX[,FY]",
+                    help="a push on the trunk's centre of mass from AT s for DURATION s, FX N forward (and FY N "
+                         "up); repeatable; within the run's duration")
+    ap.add_argument("--ground", default=None, metavar="FILE",
+                    help="ground profile, a CSV 'x_m,height_m' with strictly increasing x, piecewise linear, "
+                         "flat beyond its ends, height 0 for x in [-1, 1] m")
+    ap.add_argument("--slope", default="0", metavar="DEG", help="uniform slope, degrees, + uphill, in [-30, 30]")
     return ap
+
+
+def _perturbations(args, duration: float):
+    """The --push, --ground and --slope arguments as Perturbations (None when none is given)."""
+    from neuromech.environment import Perturbations, Push, read_ground_csv
+
+    pushes = []
+    for text in args.push:
+        v = numbers("--push", text)
+        if len(v) not in (3, 4):
+            raise UsageError(f"--push: expected AT,DURATION,FX[,FY] (s, s, N, N), got {text!r}")
+        try:
+            pushes.append(Push(*v))
+        except ValueError as e:
+            raise UsageError(f"--push {text}: {e}") from None
+    ground = None
+    if args.ground is not None:
+        try:
+            ground = read_ground_csv(input_file("--ground", args.ground))
+        except ValueError as e:
+            raise UsageError(f"--ground: {e}") from None
+    slope = number("--slope", args.slope, -30.0, 30.0, unit="degrees")
+    if not pushes and ground is None and slope == 0.0:
+        return None
+    pert = Perturbations(tuple(pushes), ground, slope)
+    try:
+        pert.check(duration)
+    except ValueError as e:
+        raise UsageError(f"--push: {e}") from None
+    return pert
 
 
 def _check_inputs(args):
@@ -90,7 +131,7 @@ def _check_inputs(args):
             ref = read_reference_csv(args.reference)
         except ValueError as e:
             raise UsageError(f"--reference: {e}") from None
-    return p, cfg, part, duration, out, ref
+    return p, cfg, part, duration, out, ref, _perturbations(args, duration)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,8 +140,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def body() -> int:
         args = ap.parse_args(argv)
-        p, cfg, part, duration, out, ref = _check_inputs(args)
-        res = simulate(p, duration, cfg)
+        p, cfg, part, duration, out, ref, pert = _check_inputs(args)
+        res = simulate(p, duration, cfg, perturbations=pert)
         summary = write_outputs(res, out, part, plot=args.plot, reference=ref)
         print(json.dumps(summary, indent=1, allow_nan=False))
         return 0

@@ -29,6 +29,13 @@ states are the IntEnums of :mod:`neuromech.fsm`.
 ``chunk(x0, p) -> (X, Y)`` runs ``n_record`` samples of ``substeps`` steps each (``fold``
 inside ``mapaccum``, so the C code is a loop, not an unrolled graph) and returns the state
 and the recorded outputs (:func:`output_layout`) after each sample.
+
+Perturbations (:mod:`neuromech.environment`): a ``SimConfig`` with ``push_slots`` or
+``ground_knots`` > 0 builds a second walker whose step, outputs and chunk take one more input,
+the environment vector ``e`` (pushes on the HAT's centre of mass as generalized forces, the
+ground profile under the contact points, the slope as tilted gravity), read in the step like
+``p``; only :func:`ground_contact` and the body's forcing in :func:`terms` use it.  The default
+configuration builds the plain ``walker_step(x, p)``, unchanged.
 """
 
 from __future__ import annotations
@@ -43,7 +50,7 @@ import casadi as ca
 from eom.derive import CONTACT_FORCES, COORDINATES, N_Q
 from eom.functions import body_functions, spd_solve
 from eom.params import N_BODY_PARAMS, total_mass
-from neuromech import clutch, contact, delay, fsm, metabolics, mtu, muscle, reflex
+from neuromech import clutch, contact, delay, environment, fsm, metabolics, mtu, muscle, reflex
 from neuromech.checks import check_config_fields
 from neuromech.layout import Layout
 from neuromech.params import N_PARAMS, PARAM_NAMES
@@ -76,9 +83,19 @@ class SimConfig:
     n_record: int = 100          # samples per compiled chunk
     delay_ankle: float = 0.020
     delay_hip: float = 0.005
+    #: slots of the environment input ``e`` (:mod:`neuromech.environment`): pushes on the trunk
+    #: and knots of a ground profile; both 0 (the default) build the plain ``walker_step(x, p)``
+    push_slots: int = 0
+    ground_knots: int = 0
 
     def __post_init__(self):
         check_config_fields(self)  # wrong types name their field
+        for f, hi in (("push_slots", 64), ("ground_knots", 1024)):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= hi:
+                raise ValueError(f"cfg.{f} = {v!r}: expected an integer in [0, {hi}]")
+        if self.ground_knots == 1:
+            raise ValueError("cfg.ground_knots = 1: a ground profile needs 0 or >= 2 knots")
         if not (1e-5 <= self.dt <= 5e-3):
             raise ValueError(f"dt = {self.dt} s is outside the allowed range [1e-5, 5e-3] s")
         if self.substeps < 1 or self.n_record < 1:
@@ -97,6 +114,16 @@ class SimConfig:
     @property
     def record_dt(self) -> float:
         return self.dt * self.substeps
+
+    @property
+    def perturbable(self) -> bool:
+        """The step takes the environment input: ``walker_step(x, p, e)``."""
+        return self.push_slots > 0 or self.ground_knots > 0
+
+    @property
+    def n_env(self) -> int:
+        """Length of the environment input ``e`` (0 for the plain walker)."""
+        return environment.environment_size(self.push_slots, self.ground_knots) if self.perturbable else 0
 
 
 def state_layout(cfg: SimConfig) -> Layout:
@@ -177,14 +204,22 @@ def contact_params(P, weight) -> contact.ContactParams:
                                  c_y_max=P["contact_cy_max"], c_x_max=P["contact_cx_max"])
 
 
-def ground_contact(cpos, cvel, S, cp: contact.ContactParams) -> dict[str, ContactPoint]:
-    """Every contact point by name (``heel_r``, ``ball_r``, ``heel_l``, ``ball_l``)."""
+def ground_contact(cpos, cvel, S, cp: contact.ContactParams, ground=None) -> dict[str, ContactPoint]:
+    """Every contact point by name (``heel_r``, ``ball_r``, ``heel_l``, ``ball_l``).
+
+    ``ground(x, xd) -> (h, h_rate)``: the ground height (m) under a point and its rate (m/s)
+    (:func:`neuromech.environment.ground_height`); the point's height is measured from it
+    (vertically); None: the ground is ``y = 0``."""
     points = {}
     for leg in LEGS:
         for k, pt in enumerate(POINTS):
             i = POINT_INDEX[f"{pt}_{leg}"]
+            y, yd = cpos[i + 1], cvel[i + 1]
+            if ground is not None:
+                h, h_rate = ground(cpos[i], cvel[i])
+                y, yd = y - h, yd - h_rate
             fx, fy, a1, s1, (kx, cx), (ky, cy) = contact.contact_point_force(
-                cpos[i + 1], cvel[i + 1], cpos[i], cvel[i], S[f"anchor_{leg}"][k], S[f"sliding_{leg}"][k], cp,
+                y, yd, cpos[i], cvel[i], S[f"anchor_{leg}"][k], S[f"sliding_{leg}"][k], cp,
                 with_damping=True)
             points[f"{pt}_{leg}"] = ContactPoint(fx, fy, a1, s1, kx, cx, ky, cy)
     return points
@@ -395,8 +430,26 @@ class Terms(NamedTuple):
     jac: ca.SX       #: d(contact point velocities)/d(qd), the body's contact_points order
 
 
-def terms(x, p, cfg: SimConfig) -> Terms:
-    """Compose the step's physical parts at state ``x`` with parameters ``p``."""
+def external_forces(x, q, qd, e, pb, cfg: SimConfig, mass, g):
+    """Generalized forces (9x1) of the environment input ``e`` at state ``x``: the pushes on
+    the HAT's centre of mass, ``J_hat^T f``, and the slope's tilt of gravity,
+    ``m J_com^T g (-sin a, 1 - cos a)`` (:mod:`neuromech.environment`); ``mass`` the total mass
+    (kg), ``g`` gravity (m/s^2).  ``J`` are the Jacobians of the centres of mass' velocities w.r.t. ``qd``."""
+    L = state_layout(cfg)
+    body = body_functions()
+    _, svel, _, _ = body["segment_kinematics"](q, qd, pb)
+    _, cmv = body["body_com"](q, qd, pb)
+    j_hat = ca.jacobian(svel[0:2], x)[:, L["qd"]]  # the HAT is the first segment (eom.derive.SEGMENTS)
+    j_com = ca.jacobian(cmv, x)[:, L["qd"]]
+    fx, fy = environment.push_force(x[L["time"]][0], e, cfg.push_slots)
+    a = environment.slope_angle(e, cfg.push_slots)
+    dg = mass * g * ca.vertcat(-ca.sin(a), 1.0 - ca.cos(a))
+    return ca.mtimes(j_hat.T, ca.vertcat(fx, fy)) + ca.mtimes(j_com.T, dg)
+
+
+def terms(x, p, cfg: SimConfig, e=None) -> Terms:
+    """Compose the step's physical parts at state ``x`` with parameters ``p`` (and, for a
+    perturbable ``cfg``, the environment input ``e``: :mod:`neuromech.environment`)."""
     L = state_layout(cfg)
     S = {k: x[sl] for k, sl in L.blocks.items()}
     P = {n: p[i] for i, n in enumerate(PARAM_NAMES)}
@@ -405,7 +458,11 @@ def terms(x, p, cfg: SimConfig) -> Terms:
     q, qd = S["q"], S["qd"]
     cpos, cvel = body["contact_points"](q, qd, pb)
     weight = total_mass(P) * P["g"]
-    points = ground_contact(cpos, cvel, S, contact_params(P, weight))
+    ground = None
+    if e is not None and cfg.ground_knots:
+        def ground(xp, xpd):
+            return environment.ground_height(xp, xpd, e, cfg.push_slots, cfg.ground_knots)
+    points = ground_contact(cpos, cvel, S, contact_params(P, weight), ground)
     # D = damping + dt x stiffness of the contact points and joint limits in generalized
     # coordinates, for the linearly implicit step: contact velocities are J qd, so a point
     # with damping c and stiffness k adds (c + dt k) J^T J
@@ -443,6 +500,8 @@ def terms(x, p, cfg: SimConfig) -> Terms:
     # step of backward Euler for them (D holds c + dt k), so the stiff contact cannot
     # destabilise the fixed step
     M, F = body["mass_forcing"](q, qd, tau, fext, pb)
+    if e is not None:
+        F = F + external_forces(x, q, qd, e, pb, cfg, total_mass(P), P["g"])
     return Terms(cfg, S, P, points, legs, pitch, pitch_rate, spd_solve(M + cfg.dt * D, F), pb, jac)
 
 
@@ -697,9 +756,15 @@ def _functions(cfg: SimConfig) -> tuple[ca.Function, ca.Function]:
     L = state_layout(cfg)
     x = ca.SX.sym("x", L.size)
     p = ca.SX.sym("p", N_PARAMS)
-    T = terms(x, p, cfg)
-    step = ca.Function("walker_step", [x, p], [next_state(T)], ["x", "p"], ["x_next"], {"cse": True})
-    out = ca.Function("walker_outputs", [x, p], [outputs(T)], ["x", "p"], ["y"], {"cse": True})
+    if cfg.perturbable:  # the environment input e (neuromech.environment): walker_step(x, p, e)
+        e = ca.SX.sym("e", cfg.n_env)
+        T = terms(x, p, cfg, e)
+        args, names = [x, p, e], ["x", "p", "e"]
+    else:
+        T = terms(x, p, cfg)
+        args, names = [x, p], ["x", "p"]
+    step = ca.Function("walker_step", args, [next_state(T)], names, ["x_next"], {"cse": True})
+    out = ca.Function("walker_outputs", args, [outputs(T)], names, ["y"], {"cse": True})
     return step, out
 
 
@@ -711,7 +776,8 @@ def instructions_per_step(cfg: SimConfig) -> float:
 
 
 def step_function(cfg: SimConfig) -> ca.Function:
-    """``walker_step(x, p) -> x_next`` as an SX function."""
+    """``walker_step(x, p) -> x_next`` as an SX function (``walker_step(x, p, e)`` for a
+    perturbable ``cfg``)."""
     return _functions(cfg)[0]
 
 
@@ -749,9 +815,11 @@ def chunk_functions(cfg: SimConfig) -> dict[str, ca.Function]:
     out = output_function(cfg)
     L = state_layout(cfg)
     x = ca.MX.sym("x", L.size)
-    p = ca.MX.sym("p", N_PARAMS)
-    xn = step.fold(cfg.substeps)(x, ca.repmat(p, 1, cfg.substeps)) if cfg.substeps > 1 else step(x, p)
-    sample = ca.Function("walker_sample", [x, p], [xn, out(xn, p)], ["x", "p"], ["x_next", "y"])
+    args = [ca.MX.sym("p", N_PARAMS)] + ([ca.MX.sym("e", cfg.n_env)] if cfg.perturbable else [])
+    names = ["x", "p"] + (["e"] if cfg.perturbable else [])
+    xn = (step.fold(cfg.substeps)(x, *(ca.repmat(a, 1, cfg.substeps) for a in args)) if cfg.substeps > 1
+          else step(x, *args))
+    sample = ca.Function("walker_sample", [x, *args], [xn, out(xn, *args)], names, ["x_next", "y"])
     chunk = sample.mapaccum("walker_chunk", cfg.n_record, [0], [0])
     return {"step": step, "outputs": out, "chunk": chunk}
 
@@ -759,7 +827,7 @@ def chunk_functions(cfg: SimConfig) -> dict[str, ca.Function]:
 _HERE = Path(__file__).parent
 WALKER_SOURCES = tuple(_HERE / f for f in (
     "walker.py", "params.py", "muscle.py", "clutch.py", "contact.py", "delay.py", "fsm.py", "reflex.py",
-    "metabolics.py", "mtu.py", "layout.py")) + tuple(
+    "metabolics.py", "mtu.py", "layout.py", "environment.py")) + tuple(
     Path(__file__).parent.parent / "eom" / f for f in ("derive.py", "params.py", "sym2casadi.py", "functions.py",
                                                        "compile.py"))
 

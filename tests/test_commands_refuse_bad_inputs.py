@@ -33,6 +33,8 @@ def folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     (tmp_path / "dt.toml").write_text('out = "run"\ndt = 0.0003\n')
     (tmp_path / "nanstart.toml").write_text('out = "run"\nstart = ["nan.json"]\n')
     (tmp_path / "good.toml").write_text('out = "run"\n')
+    (tmp_path / "backwards.csv").write_text("x_m,height_m\n2,0\n3,0.02\n2.5,0\n")
+    (tmp_path / "nanground.csv").write_text("x_m,height_m\n2,0\n3,nan\n")
     (tmp_path / "results").mkdir()
     monkeypatch.chdir(tmp_path)
     import neuromech.runner
@@ -83,6 +85,17 @@ CASES = [
     ("neuromech.simulate", ["--out", "o", "--duration", "0.0001"], "--duration"),
     ("neuromech.simulate", ["--out", "o", "--record-every", "0"], "--record-every"),
     ("neuromech.simulate", ["--out", "afile.txt"], "--out"),
+    # perturbations: a push in the past, beyond the duration, NaN; a profile going backwards or NaN
+    ("neuromech.simulate", ["--out", "o", "--push=-1,0.1,100"], "--push"),
+    ("neuromech.simulate", ["--out", "o", "--duration", "2", "--push", "1.95,0.1,100"], "--push"),
+    ("neuromech.simulate", ["--out", "o", "--push", "1,0.1,nan"], "--push"),
+    ("neuromech.simulate", ["--out", "o", "--push", "1,0,100"], "--push"),
+    ("neuromech.simulate", ["--out", "o", "--push", "1,0.1"], "--push"),
+    ("neuromech.simulate", ["--out", "o", "--ground", "backwards.csv"], "--ground"),
+    ("neuromech.simulate", ["--out", "o", "--ground", "nanground.csv"], "--ground"),
+    ("neuromech.simulate", ["--out", "o", "--ground", "nofile.csv"], "--ground"),
+    ("neuromech.simulate", ["--out", "o", "--slope", "nan"], "--slope"),
+    ("neuromech.simulate", ["--out", "o", "--duration", "-3"], "--duration"),
     # the search: the configuration and its files checked before a store is made
     ("optim.nsga", ["--config", "binary.toml"], "--config"),
     ("optim.nsga", ["--config", "adir"], "--config"),

@@ -1,0 +1,112 @@
+"""Perturbations as inputs of the compiled step (issue 18): pushes on the trunk, a ground
+profile, a slope; the environment input leaves an unperturbed walk bit-identical."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import neuromech as nm
+from eom.params import total_mass
+from neuromech.environment import Ground, Perturbations, Push, read_ground_csv
+from neuromech.params import PARAM_NAMES, nominal_params
+from neuromech.runner import initial_state
+
+CFG = nm.SimConfig(push_slots=4, ground_knots=16)
+
+
+@pytest.fixture(scope="module")
+def p():
+    return nominal_params()
+
+
+def _momentum(res, p) -> np.ndarray:
+    """Whole-body linear momentum (N s) at each record, from the recorded centre-of-mass velocity."""
+    m = total_mass(dict(zip(PARAM_NAMES, p)))
+    return m * np.column_stack([res.y("com_vx"), res.y("com_vy")])
+
+
+def _flight_start(p) -> np.ndarray:
+    """The start state lifted 0.5 m: the body flies, no ground force."""
+    x = initial_state(p, CFG)
+    x[1] += 0.5
+    return x
+
+
+def test_an_empty_environment_walks_bit_identically_to_the_plain_walker(p):
+    plain = nm.run(p, 1.0)
+    env = nm.run(p, 1.0, cfg=CFG, perturbations=Perturbations())
+    assert env.cfg.perturbable and not plain.cfg.perturbable
+    np.testing.assert_array_equal(env.X, plain.X)
+    np.testing.assert_array_equal(env.Y, plain.Y)
+
+
+def test_a_push_in_flight_changes_the_momentum_by_its_impulse(p):
+    """In flight only gravity and the push act on the body: the pushed and the free flight's
+    momenta differ by the push's impulse."""
+    push = Push(at=0.02, duration=0.1, fx=100.0, fy=60.0)
+    x0 = _flight_start(p)
+    free = nm.run(p, 0.15, cfg=CFG, x0=x0, perturbations=Perturbations())
+    pushed = nm.run(p, 0.15, cfg=CFG, x0=x0, perturbations=push)
+    assert free.completed and pushed.completed
+    grf = [c for c in pushed.y_names if c.startswith("grf_")]
+    assert np.max(np.abs(pushed.Y[:, [pushed.y_names.index(c) for c in grf]])) == 0.0  # really in flight
+    dp = (_momentum(pushed, p)[-1] - _momentum(pushed, p)[0]) - (_momentum(free, p)[-1] - _momentum(free, p)[0])
+    np.testing.assert_allclose(dp, push.impulse, rtol=0.01)
+
+
+def test_a_slope_tilts_gravity_along_the_walking_direction(p):
+    """In flight on a 10-degree incline the body loses m g sin(a) T of forward momentum more
+    than on level ground, and its vertical momentum changes by m g (1 - cos a) T less."""
+    x0 = _flight_start(p)
+    m = total_mass(dict(zip(PARAM_NAMES, p)))
+    level = nm.run(p, 0.1, cfg=CFG, x0=x0, perturbations=Perturbations())
+    up = nm.run(p, 0.1, cfg=CFG, x0=x0, perturbations=Perturbations(slope_deg=10.0))
+    dp = (_momentum(up, p)[-1] - _momentum(up, p)[0]) - (_momentum(level, p)[-1] - _momentum(level, p)[0])
+    a, g, T = np.radians(10.0), p[PARAM_NAMES.index("g")], up.t[-1]
+    np.testing.assert_allclose(dp, [-m * g * np.sin(a) * T, m * g * (1 - np.cos(a)) * T], rtol=0.01)
+
+
+def test_a_forward_push_speeds_the_walker_up(p):
+    base = nm.run(p, 1.5, cfg=CFG, perturbations=Perturbations())
+    pushed = nm.run(p, 1.5, cfg=CFG, perturbations=[Push(0.5, 0.1, 100.0)])
+    after = base.t > 0.6
+    assert np.all(pushed.y("com_vx")[base.t <= 0.5] == base.y("com_vx")[base.t <= 0.5])  # nothing before it
+    assert np.mean(pushed.y("com_vx")[after] - base.y("com_vx")[after]) > 0.05
+
+
+def test_the_feet_stand_on_a_raised_ground(p):
+    """Ground raised by 3 cm from x = 1.2 m: once both feet stand there, the body's centre of
+    mass walks about 3 cm higher than on the level."""
+    high = 0.03
+    ground = Ground((1.2, 1.21), (0.0, high))
+    base = nm.run(p, 3.0, cfg=CFG, perturbations=Perturbations())
+    raised = nm.run(p, 3.0, cfg=CFG, perturbations=ground)
+    assert raised.completed
+    before, late = raised.t < 0.5, raised.t > 2.0  # on the old ground; both feet on the raised one
+    np.testing.assert_array_equal(raised.X[before], base.X[before])
+    assert raised.y("com_x")[late].min() > 2.0
+    lift = np.mean(raised.y("com_y")[late]) - np.mean(base.y("com_y")[late])
+    assert 0.5 * high < lift < 1.5 * high
+
+
+def test_a_ground_file_is_read_and_bad_profiles_are_refused_by_name(tmp_path):
+    f = tmp_path / "g.csv"
+    f.write_text("x_m,height_m\n2,0\n2.01,-0.02\n5,-0.02\n")
+    g = read_ground_csv(f)
+    assert g.at(3.0) == pytest.approx(-0.02) and g.at(0.0) == 0.0
+    with pytest.raises(ValueError, match="not monotonic"):
+        Ground((2.0, 3.0, 2.5), (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="height"):
+        Ground((2.0, 3.0), (0.0, float("nan")))
+    with pytest.raises(ValueError, match="height must be 0"):
+        Ground((0.5, 0.6), (0.0, 0.01))  # under the start
+
+
+def test_bad_pushes_are_refused_by_name(p):
+    with pytest.raises(ValueError, match="in the past"):
+        Push(-0.1, 0.1, 100.0)
+    with pytest.raises(ValueError, match="fx"):
+        Push(1.0, 0.1, float("nan"))
+    with pytest.raises(ValueError, match="beyond the duration"):
+        nm.run(p, 1.0, perturbations=[Push(0.95, 0.1, 100.0)])
