@@ -7,6 +7,7 @@ What a user calls first::
     part = nm.load_participant(1)                       # shipped number/name or a TOML file
     p = nm.load_params("my.json", part)                 # nominal values on that body, overridden by the file
     res = nm.run(p, 20.0)                               # a SimResult: status, cause, t_end, records
+    res = nm.run(p, 20.0, perturbations=nm.Push(5.0, 0.1, 100.0))  # pushes, ground, slope: nm.Perturbations
     summary = nm.summarize(res)                         # speed, COT, R, energetics (JSON-ready)
     nm.write_outputs(res, "out/p01", part, plot=True)   # timeseries.csv, summary.json, run.png
 
@@ -41,6 +42,10 @@ _API = {
     "SimResult": ("neuromech.runner", "SimResult"),
     "SimConfig": ("neuromech.walker", "SimConfig"),
     "Status": ("neuromech.outcome", "Status"),
+    "Perturbations": ("neuromech.environment", "Perturbations"),
+    "Push": ("neuromech.environment", "Push"),
+    "Ground": ("neuromech.environment", "Ground"),
+    "read_ground_csv": ("neuromech.environment", "read_ground_csv"),
     "summarize": ("neuromech.metrics", "summarize"),
     "write_outputs": ("neuromech.writers", "write_outputs"),
     "plot_run": ("neuromech.plots", "plot_run"),

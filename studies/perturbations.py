@@ -165,9 +165,13 @@ def summary_table(trials: list[Trial]) -> Table:
     cols = [Col("survived", "survived", "s", aggregate=False), Col("n", "participants", ".0f", aggregate=False)]
     t = Table(f"{NAME}_summary", TITLE + ": per condition", cols, label_header="perturbation", aggregate=False)
     conds: dict[tuple[str, str], list[Trial]] = {}
-    for r in trials:
-        key = (r.kind, r.condition if r.kind != "noise" else "parameter noise")
+    for r in trials:  # each magnitude over its phases or placements first, then each condition
+        key = (r.kind, r.condition.split(" at ")[0] + (" (all)" if " at " in r.condition else "")
+               if r.kind != "noise" else "parameter noise")
         conds.setdefault(key, []).append(r)
+    for r in trials:
+        if " at " in r.condition:
+            conds.setdefault((r.kind, r.condition), []).append(r)
     for (kind, cond), rs in conds.items():
         t.add(f"{kind}: {cond}", {"survived": f"{sum(r.survived for r in rs)}/{len(rs)}",
                                   "n": len({r.participant for r in rs})})
