@@ -193,7 +193,7 @@ def survival_figure(trials: list[Trial], names: list[str], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(KINDS), figsize=(16, 1.2 + 0.35 * max(1, len(names))),
+    fig, axes = plt.subplots(1, len(KINDS), figsize=(16, 3.0 + 0.35 * max(1, len(names))),
                              gridspec_kw={"width_ratios": [max(1, len({r.condition for r in trials if r.kind == k}))
                                                            for k in KINDS]})
     for ax, kind in zip(axes, KINDS):
