@@ -216,13 +216,25 @@ class Trial:
     ``body``: a shipped participant (``"WBDS01"``, ``"p01"``), a participant TOML, ``"nominal"``,
     or None for the problem's own participant; ``speed``: the initial forward speed (m/s) of
     :func:`neuromech.runner.initial_state`, or None for the simulator's checked default start;
-    ``dt``: the step (s); ``duration``: simulated time (s), None for the cost's.  Records are kept
-    every :data:`RECORD_DT` whatever the step."""
+    ``dt``: the step (s); ``duration``: simulated time (s), None for the cost's; ``pushes``:
+    ``(at, duration, fx, fy)`` pushes on the trunk (s, s, N, N) and ``slope_deg`` a uniform slope
+    (:mod:`neuromech.environment`), so a cost can count the falls of perturbed runs as the paper
+    counts falls (issue 18).  Records are kept every :data:`RECORD_DT` whatever the step."""
 
     body: str | None = None
     speed: float | None = None
     dt: float = 5e-4
     duration: float | None = None
+    pushes: tuple[tuple[float, float, float, float], ...] = ()
+    slope_deg: float = 0.0
+
+    def perturbations(self):
+        """The trial's :class:`neuromech.environment.Perturbations`, or None on quiet level ground."""
+        if not self.pushes and self.slope_deg == 0.0:
+            return None
+        from neuromech.environment import Perturbations, Push
+
+        return Perturbations(pushes=tuple(Push(*u) for u in self.pushes), slope_deg=self.slope_deg)
 
     def config(self):
         """The :class:`neuromech.walker.SimConfig` of the trial."""
@@ -318,7 +330,7 @@ def run_trial(p: np.ndarray, trial: Trial, duration: float, shape_weight: float 
     try:
         cfg = trial.config()
         x0 = None if trial.speed is None else initial_state(p, cfg, speed=trial.speed)
-        res = simulate(np.asarray(p, float), duration, cfg, x0=x0)
+        res = simulate(np.asarray(p, float), duration, cfg, x0=x0, perturbations=trial.perturbations())
         return Run(trial, metrics_from_result(res, duration, shape_weight, reference), res, reference)
     except Exception as exc:  # a failed evaluation is a result, not a crash of the search
         return Run(trial, Metrics.failed("error", f"{type(exc).__name__}: {exc}", duration))

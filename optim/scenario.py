@@ -25,6 +25,8 @@ relative to the file)::
     band = [1.2, 1.35]            # m/s, the speed band the terms and the walker test use
     stride_s = "none"             # the shape penalty's stride range [lo, hi] (s), or "none"
     trials = [{speed = 1.25}, {speed = 1.4}, {speed = 1.3, dt = 0.00025}, {duration = 40.0}]
+    # a trial may also be perturbed: push = [[at, duration, fx(, fy)], ...] (s, s, N, N) on the
+    # trunk, slope_deg = 2.0 (neuromech.environment): e.g. {push = [[8.0, 0.1, 100.0]]}
     perturb = {sigma = 0.01, n = 2, weight = 0.5}   # optional robustness to the parameters
     [[stage.objectives]]          # one objective: named, weighted terms (optim/terms.py)
     walk = {band = 5.0, cot = 0.1, one_minus_r = 2.0, mechanism = 1.0, shape = 1.0}
@@ -97,7 +99,7 @@ STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "
               "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight", "mechanism_weights",
               "shape_weights", "budget", "design", "reference")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
-TRIAL_KEYS = ("body", "speed", "dt", "duration")
+TRIAL_KEYS = ("body", "speed", "dt", "duration", "push", "slope_deg")
 #: a stage's budget where its table does not say (NSGA-II: the paper's stall rule; CMA-ES, whose
 #: best improves in steps: 50 generations without a better design)
 DEFAULT_BUDGETS = {"nsga2": Budget(), "cma": Budget(stall_generations=50)}
@@ -152,6 +154,15 @@ def _objectives(v, where: str) -> tuple[Objective, ...]:
     return tuple(out)
 
 
+def _pushes(v, where: str) -> tuple[tuple[float, float, float, float], ...]:
+    """``[[at, duration, fx], [at, duration, fx, fy], ...]`` (s, s, N, N)."""
+    if not isinstance(v, list) or not all(isinstance(u, list) and len(u) in (3, 4) for u in v):
+        raise ScenarioError(f"{where} = {v!r}: must be a list of [at, duration, fx] or [at, duration, fx, fy] "
+                            "(s, s, N, N)")
+    return tuple(tuple(number_field(f"{where}[{i}]", x, -1e5, 1e5) for x in (*u, 0.0)[:4])
+                 for i, u in enumerate(v))
+
+
 def _trials(v, base: Path, where: str) -> tuple[Trial, ...]:
     if not isinstance(v, list) or not v or not all(isinstance(t, dict) for t in v):
         raise ScenarioError(f"{where} = {v!r}: must be a non-empty list of tables with fields {list(TRIAL_KEYS)}")
@@ -170,7 +181,16 @@ def _trials(v, base: Path, where: str) -> tuple[Trial, ...]:
             kw["dt"] = number_field(f"{w}.dt", t["dt"], *CONFIG_LIMITS["dt"])
         if "duration" in t:
             kw["duration"] = number_field(f"{w}.duration", t["duration"], 0.0, 3600.0, lo_open=True)
-        out.append(Trial(**kw))
+        if "push" in t:
+            kw["pushes"] = _pushes(t["push"], f"{w}.push")
+        if "slope_deg" in t:
+            kw["slope_deg"] = number_field(f"{w}.slope_deg", t["slope_deg"], -30.0, 30.0)
+        trial = Trial(**kw)
+        try:
+            trial.perturbations()
+        except ValueError as e:
+            raise ScenarioError(f"{w}: {e}") from None
+        out.append(trial)
     return tuple(out)
 
 

@@ -70,3 +70,28 @@ def test_a_start_file_keeps_the_parameters_beyond_the_papers_28(tmp_path):
     spec = ProblemSpec(design=DESIGN)
     x = WalkingProblem(spec).encode_params(values)
     assert context(spec).params(x)[PARAM_INDEX["swing_hf_GL"]] == pytest.approx(0.4)
+
+
+def test_a_pushed_trial_counts_its_fall_in_the_cost():
+    """Robustness as the paper counts falls (issue 18): the cost of a walker is the worst of its
+    trials, and a trial pushed hard enough to fall costs a fall."""
+    from neuromech.params import TUNED
+    from optim.cost import walk_search_cost
+
+    quiet = parse_stage({"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}],
+                         "trials": [{"speed": 1.3}, {"speed": 1.3, "push": [[3.0, 0.2, -600.0]], "duration": 6.0}]},
+                        None, 0)
+    trial = quiet.cost.trials[1]
+    assert trial.pushes == ((3.0, 0.2, -600.0, 0.0),) and trial.perturbations() is not None
+    spec = ProblemSpec(cost=walk_search_cost())
+    problem = WalkingProblem(spec)
+    x = problem.encode_params(dict(TUNED))
+    plain, pushed = (context(spec).run(x, t) for t in quiet.cost.trials)
+    assert plain.completed and not pushed.completed
+    assert pushed.metrics.time_walked < 6.0
+
+
+def test_a_bad_push_in_a_scenario_is_refused_by_name():
+    with pytest.raises(ScenarioError, match="push"):
+        parse_stage({"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}],
+                     "trials": [{"push": [[-1.0, 0.1, 100.0]]}]}, None, 0)
