@@ -177,6 +177,10 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        "bounds ours (the paper's gain rule 0-5)"),
     _p("swing_hf_loff", "l_opt", "swing hip flexor length feedback offset", 0.65, 0.3, 1.5,
        "G&H l_off,HFL = 0.60-0.65 (paper-numbers.md §2.8)"),
+    _p("swing_hf_back", "-", "factor on the swing hip flexor's thigh-PD drive while the thigh swings back", 1.0, 0.0,
+       1.0, "ours (issue 15): Endo & Herr's thigh PD keeps pulling the thigh towards a reference it passed or cannot "
+       "reach while it swings back in late swing, against the retraction; 0 lets it swing back (as Geyer & Herr's "
+       "hip flexor, whose length feedback fades as the leg extends); nominal 1 keeps the walkers found before"),
     _p("swing_lean_k", "1/rad", "lean term on the swing hip flexor: + k (pitch - hat_ref)", 0.0, -5.0, 5.0,
        "G&H k_lean = 1.15 rad^-1 (paper-numbers.md §2.8, '2 %/deg'); nominal 0 (off) keeps the walkers found "
        "before issue 15; bounds ours"),

@@ -48,12 +48,15 @@ def thigh_swing(thigh_d, thigh_rate_d, ref, P, pitch_d=None, hf_lce_d=None):
     flexor also gets Geyer & Herr's lean term ``swing_lean_k (pitch_d - hat_ref)``, and with
     ``hf_lce_d`` (its delayed fibre length, m) their length feedback
     ``swing_hf_GL max(0, l_ce/l_opt - swing_hf_loff)``, which stretches the flexor into a burst at
-    toe off and fades as the thigh swings forward."""
+    toe off and fades as the thigh swings forward.  While the thigh swings back (``thigh_rate_d <
+    0``) the flexor's PD drive is scaled by ``swing_hf_back``."""
     u = P["thigh_Kp"] * (ref - thigh_d) - P["thigh_Kd"] * thigh_rate_d
     lean = 0.0 if pitch_d is None else P["swing_lean_k"] * (pitch_d - P["hat_ref"])
     length = (0.0 if hf_lce_d is None else
               P["swing_hf_GL"] * ca.fmax(0.0, hf_lce_d / P["HF_l_opt"] - P["swing_hf_loff"]))
-    return P["hip_S0_swing"] + ca.fmax(0.0, -u), P["hip_S0_swing"] + ca.fmax(0.0, u) + lean + length
+    # while the thigh swings back, the flexor's PD drive is scaled by swing_hf_back (1: Endo & Herr's)
+    flex = ca.if_else(thigh_rate_d < 0.0, P["swing_hf_back"] * ca.fmax(0.0, u), ca.fmax(0.0, u))
+    return P["hip_S0_swing"] + ca.fmax(0.0, -u), P["hip_S0_swing"] + flex + lean + length
 
 
 def ankle_swing_torque(angle, rate, P):
