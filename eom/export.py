@@ -10,10 +10,17 @@ holds
   and the parameter vector; plus ``#define BODY_P_<NAME> index`` macros, the nominal
   values ``static const casadi_real BODY_P_NOMINAL[BODY_N_P]`` and element index macros
   such as ``BODY_Q_PITCH``.  It includes ``body.h``, so it is the one header to include;
-* ``example_body.c``: a driver evaluating ``forward_dynamics`` at :data:`EXAMPLE_INPUTS`
+* ``example_body.c``: a driver evaluating ``body_forward_dynamics`` at :data:`EXAMPLE_INPUTS`
   with the nominal parameters and printing ``qdd`` one number per line (``%.17g``);
 * ``Makefile`` and ``README.txt`` with the build line
-  ``gcc -O2 -o example example_body.c body.c -lm`` -- only a C compiler and libm needed.
+  ``gcc -O2 -o example example_body.c body.c -lm`` -- only a C compiler and libm needed --
+  and the shared-library build ``gcc -O2 -shared -fPIC -o libbody.so body.c -lm``
+  (:func:`shared_library_command`; ``make lib``), for ``dlopen``/``ctypes``.
+
+Every exported C function is ``<basename>_<function>`` (``body_forward_dynamics``,
+``body_energy``, ...; for the walker ``walker_step``, ``walker_outputs``), with CasADi's
+companions (``<basename>_<function>_work``, ``_incref``, ...), so two exports with different
+basenames link into one program; CasADi's helpers are ``static``.
 
 Command line: ``python -m eom.export --out DIR [--basename body]`` or ``neuromech-export-body``.
 """
@@ -31,7 +38,7 @@ import casadi as ca
 from eom.compile import generate_c
 
 __all__ = ["ArgDoc", "EXAMPLE_INPUTS", "body_arg_docs", "build_command", "driver_source",
-           "export_body", "export_c", "export_cli", "main"]
+           "export_body", "export_c", "export_cli", "main", "shared_library_command", "symbol_names"]
 
 ParamRow = tuple[str, str, str, float]  # name, unit, description, nominal
 _IDENT = re.compile(r"[A-Za-z_]\w*\Z")
@@ -52,6 +59,28 @@ class ArgDoc:
 def build_command(basename: str, cc: str = "gcc") -> list[str]:
     """The one-line build of the example driver (run inside the export folder)."""
     return [cc, "-O2", "-o", "example", f"example_{basename}.c", f"{basename}.c", "-lm"]
+
+
+def shared_library_command(basename: str, cc: str = "gcc") -> list[str]:
+    """The one-line build of ``lib<basename>.so`` from the exported C (run inside the export
+    folder): position-independent code, every ``<basename>_*`` function exported."""
+    return [cc, "-O2", "-shared", "-fPIC", "-o", f"lib{basename}.so", f"{basename}.c", "-lm"]
+
+
+def symbol_names(fns: Mapping[str, ca.Function], basename: str) -> dict[str, str]:
+    """The C name of each function of ``fns`` (keyed as ``fns``): ``<basename>_<key>``."""
+    return {key: f"{basename}_{key}" for key in fns}
+
+
+def _rename_symbols(paths: Sequence[Path], renames: Mapping[str, str]) -> None:
+    """Rename the generated functions (and their ``_work``, ``_incref`` ... companions) in the
+    files ``paths``: every identifier that is, or starts with ``<old>_``, an old name."""
+    todo = {old: new for old, new in renames.items() if old != new}
+    if not todo:
+        return
+    pattern = re.compile(r"\b(" + "|".join(sorted(map(re.escape, todo), key=len, reverse=True)) + r")(?=\b|_)")
+    for path in paths:
+        path.write_text(pattern.sub(lambda m: todo[m.group(1)], path.read_text()))
 
 
 def _c_text(text: str) -> str:
@@ -76,11 +105,11 @@ def _sz(header: str, name: str, f: ca.Function) -> dict[str, int]:
 
 
 def _io_doc(f: ca.Function, kind: str, i: int, arg_docs: Mapping[str, ArgDoc],
-            elements: dict[str, tuple[str, tuple[tuple[str, str], ...]]]) -> list[str]:
+            elements: dict[str, tuple[str, tuple[tuple[str, str], ...]]], cname: str = "") -> list[str]:
     """Comment lines documenting input (``kind='arg'``) or output (``kind='res'``) number i.
 
     Element lists are written once: ``elements`` records, per ``arg_docs`` key, where they
-    were first written and the elements themselves."""
+    were first written and the elements themselves; ``cname`` is the function's C name."""
     name = f.name_in(i) if kind == "arg" else f.name_out(i)
     sp = f.sparsity_in(i) if kind == "arg" else f.sparsity_out(i)
     key = f"{f.name()}.{name}" if f"{f.name()}.{name}" in arg_docs else name
@@ -88,7 +117,7 @@ def _io_doc(f: ca.Function, kind: str, i: int, arg_docs: Mapping[str, ArgDoc],
     nr, nc, nnz = sp.size1(), sp.size2(), sp.nnz()
     if not sp.is_dense():
         layout = (f"sparse, {nnz} nonzeros in compressed-column order, pattern from "
-                  f"{f.name()}_sparsity_{'in' if kind == 'arg' else 'out'}({i})")
+                  f"{cname or f.name()}_sparsity_{'in' if kind == 'arg' else 'out'}({i})")
     elif nc == 1 or nr == 1:
         layout = f"dense vector, element k at {name}[k]"
     else:
@@ -102,7 +131,7 @@ def _io_doc(f: ca.Function, kind: str, i: int, arg_docs: Mapping[str, ArgDoc],
             lines.append(f"    elements as in {elements[key][0]} above")
         else:
             lines += [f"    {name}[{k}] = {el} ({unit})" for k, (el, unit) in enumerate(doc.elements)]
-            elements[key] = (f"{f.name()} {kind}[{i}]", doc.elements)
+            elements[key] = (f"{cname or f.name()} {kind}[{i}]", doc.elements)
     return lines
 
 
@@ -117,22 +146,27 @@ def export_c(
     fn_docs: Mapping[str, str] | None = None,
     param_arg: str = "p",
     driver: str | None = None,
+    readme_driver: str = "example driver, prints one number per line",
+    command: str = "python -m eom.export",
 ) -> list[Path]:
     """Write standalone C code and its documentation for ``fns`` into ``out_dir``.
 
     ``arg_docs`` is keyed by input/output name (``"q"``) or, to override it for one
     function, ``"<function>.<name>"``; the parameter input ``param_arg`` is documented from
     ``param_table`` unless given.  ``fn_docs`` holds a one-paragraph description per
-    function name.  ``driver`` is the C source of ``example_<basename>.c`` (see
-    :func:`driver_source`); with it a ``Makefile`` and ``README.txt`` are written too.
-    Returns the paths written.
+    function name (the key of ``fns``).  Each function's C name is ``<basename>_<key>``
+    (:func:`symbol_names`).  ``driver`` is the C source of ``example_<basename>.c`` (see
+    :func:`driver_source`); with it a ``Makefile`` and ``README.txt`` are written too,
+    ``readme_driver`` the README's line on what the driver does.  Returns the paths written.
     """
     if not _IDENT.match(basename):
         raise ValueError(f"basename must be a C identifier, got {basename!r}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    symbols = symbol_names(fns, basename)
     c_file = generate_c(dict(fns), out_dir, basename)
     h_file = out_dir / f"{basename}.h"
+    _rename_symbols([c_file, h_file], {f.name(): symbols[k] for k, f in fns.items()})
     header = h_file.read_text()
     B = _macro(basename)
     docs = dict(arg_docs)
@@ -146,7 +180,7 @@ def export_c(
                                  f"param_table {len(param_table)} rows")
 
     elements: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {}
-    body = [f"{basename}: C code generated by CasADi {ca.__version__} from neuromech (eom.export).",
+    body = [f"{basename}: C code generated by CasADi {ca.__version__} from neuromech ({command}).",
             "", *description.strip().splitlines(), "",
             "CALLING CONVENTION (the same for every function f below)",
             "  int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);",
@@ -165,9 +199,10 @@ def export_c(
             f"{basename}.h;",
             f"  if you change them, define them identically when compiling {basename}.c.",
             "  Matrices are stored column-major; all values are in SI units.", "",
-            f"BUILD: {' '.join(build_command(basename))}   (only a C compiler and libm needed)", ""]
+            f"BUILD: {' '.join(build_command(basename))}   (only a C compiler and libm needed)",
+            f"SHARED LIBRARY: {' '.join(shared_library_command(basename))}", ""]
     for name, f in fns.items():
-        fname = f.name()
+        fname = symbols[name]
         sz = _sz(header, fname, f)
         sig = ", ".join(f"{f.name_in(i)}[{f.nnz_in(i)}]" for i in range(f.n_in()))
         out = ", ".join(f"{f.name_out(i)}[{f.nnz_out(i)}]" for i in range(f.n_out()))
@@ -182,7 +217,7 @@ def export_c(
                  "_sparsity_in/_sparsity_out/_work_bytes."]
         for kind, n in (("arg", f.n_in()), ("res", f.n_out())):
             for i in range(n):
-                lines = _io_doc(f, kind, i, docs, elements)
+                lines = _io_doc(f, kind, i, docs, elements, fname)
                 body += [f"  {line}" for line in lines]
         body.append("")
     if param_table:
@@ -224,33 +259,40 @@ def export_c(
         ex.write_text(driver)
         cmd = " ".join(build_command(basename))
         mk = out_dir / "Makefile"
+        lib = " ".join(shared_library_command(basename, "$(CC)"))
         mk.write_text(f"CC ?= gcc\n\nexample: example_{basename}.c {basename}.c {basename}.h "
                       f"{basename}_doc.h\n\t{' '.join(build_command(basename, '$(CC)'))}\n\n"
-                      "clean:\n\trm -f example\n\n.PHONY: clean\n")
+                      f"lib: lib{basename}.so\n\nlib{basename}.so: {basename}.c {basename}.h\n\t{lib}\n\n"
+                      f"clean:\n\trm -f example lib{basename}.so\n\n.PHONY: clean lib\n")
         readme = out_dir / "README.txt"
         readme.write_text(
-            f"{basename}: standalone C code generated by neuromech (eom.export), CasADi "
+            f"{basename}: standalone C code generated by neuromech ({command}), CasADi "
             f"{ca.__version__}.\n\n{basename}.c, {basename}.h  generated functions "
-            f"({', '.join(f.name() for f in fns.values())})\n{basename}_doc.h  documentation, "
-            f"parameter macros and nominal values (include this)\nexample_{basename}.c  example "
-            f"driver, prints one number per line\n\nBuild and run (needs only a C compiler and "
-            f"libm):\n\n    {cmd}\n    ./example\n\nor: make\n")
+            f"({', '.join(symbols.values())})\n{basename}_doc.h  documentation, "
+            f"parameter macros and nominal values (include this)\nexample_{basename}.c  "
+            f"{readme_driver}\n\nBuild and run (needs only a C compiler and "
+            f"libm):\n\n    {cmd}\n    ./example\n\nor: make\n\n"
+            f"As a shared library (for dlopen, Python's ctypes, MATLAB's loadlibrary ...):\n\n"
+            f"    {' '.join(shared_library_command(basename))}\n\nor: make lib.  Every function "
+            f"is called as documented in {basename}_doc.h (CALLING CONVENTION).\n")
         written += [ex, mk, readme]
     return written
 
 
 def driver_source(fn: ca.Function, basename: str, inputs: Mapping[str, Sequence[float] | str],
-                  comment: str = "") -> str:
+                  comment: str = "", symbol: str | None = None) -> str:
     """C source of a driver evaluating ``fn`` (from ``<basename>.c``) once and printing all
     its outputs, value by value in order, one per line with ``%.17g``.
 
     ``inputs`` maps input names to values (length nnz) or to a C expression of type
     ``const casadi_real*`` (e.g. ``"BODY_P_NOMINAL"``); missing inputs are zero (NULL).
+    ``symbol``: the function's C name (default ``<basename>_<fn.name()>``, as :func:`export_c`
+    names it).
     """
-    name = fn.name()
+    name = symbol or f"{basename}_{fn.name()}"
     unknown = set(inputs) - set(fn.name_in())
     if unknown:
-        raise ValueError(f"{name} has no input(s) {sorted(unknown)}")
+        raise ValueError(f"{fn.name()} has no input(s) {sorted(unknown)}")
     decl, setarg = [], []
     for i in range(fn.n_in()):
         v = inputs.get(fn.name_in(i))
@@ -258,7 +300,7 @@ def driver_source(fn: ca.Function, basename: str, inputs: Mapping[str, Sequence[
             setarg.append(f"  arg[{i}] = {v};")
         elif v is not None:
             if len(v) != fn.nnz_in(i):
-                raise ValueError(f"{name}.{fn.name_in(i)} needs {fn.nnz_in(i)} values, got {len(v)}")
+                raise ValueError(f"{fn.name()}.{fn.name_in(i)} needs {fn.nnz_in(i)} values, got {len(v)}")
             decl.append(f"  static const casadi_real in{i}[{len(v)}] = "
                         f"{{{', '.join(_c_double(x) for x in v)}}};")
             setarg.append(f"  arg[{i}] = in{i};")
@@ -402,7 +444,8 @@ def export_cli(export, prog: str, description: str, default_basename: str,
     ap = Parser(prog=prog, description=description)
     ap.add_argument("--out", required=True, help="output folder (created if needed)")
     ap.add_argument("--basename", default=default_basename,
-                    help=f"C file basename and symbol prefix, a C identifier (default: {default_basename})")
+                    help=f"C file basename and prefix of every exported C function (<basename>_<function>), "
+                         f"a C identifier (default: {default_basename})")
 
     def body() -> int:
         a = ap.parse_args(argv)

@@ -79,7 +79,7 @@ def test_doc_header(exported: Path) -> None:
     np.testing.assert_array_equal(nominal, nominal_body_params())
     # every function, its C entry points and documented inputs/outputs
     assert "(undocumented)" not in doc
-    for name in BODY_FUNCTION_NAMES:
+    for name in (f"body_{n}" for n in BODY_FUNCTION_NAMES):
         assert f"int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, " \
                "casadi_real* w, int mem);" in doc
         assert f"{name}_work()" in doc and f"{name}_incref" in doc
@@ -110,3 +110,30 @@ def test_cli(tmp_path: Path) -> None:
     printed = {Path(line).name for line in res.stdout.split()}
     assert printed == set(FILES)
     assert all((out / name).is_file() for name in FILES)
+
+
+def test_body_basename_prefixes_every_exported_symbol_and_shared_library_matches_python(tmp_path: Path) -> None:
+    import ctypes
+
+    from eom.export import shared_library_command
+
+    cc = find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler")
+    export_body(tmp_path, "mybody")
+    subprocess.run(shared_library_command("mybody", cc), cwd=tmp_path, check=True)
+    nm = subprocess.run(["nm", "-D", "--defined-only", "libmybody.so"], cwd=tmp_path, capture_output=True,
+                        text=True, check=True)
+    symbols = [line.split()[-1] for line in nm.stdout.splitlines() if line.strip()]
+    assert "mybody_forward_dynamics" in symbols and "mybody_energy_work" in symbols
+    assert [s for s in symbols if not s.startswith("mybody_")] == []
+    assert "make lib" in (tmp_path / "README.txt").read_text()
+    lib = ctypes.CDLL(str(tmp_path / "libmybody.so"))
+    dp = ctypes.POINTER(ctypes.c_double)
+    ins = [np.array(EXAMPLE_INPUTS[k], float) for k in ("q", "qd", "tau", "fext")] + [nominal_body_params()]
+    qdd = np.zeros(9)
+    arg = (dp * 5)(*(a.ctypes.data_as(dp) for a in ins))
+    res = (dp * 1)(qdd.ctypes.data_as(dp))
+    assert lib.mybody_forward_dynamics(arg, res, None, (ctypes.c_double * 1024)(), 0) == 0
+    ref = np.array(body_functions()["forward_dynamics"](*ins)).ravel()
+    np.testing.assert_allclose(qdd, ref, rtol=1e-12, atol=0)
