@@ -37,6 +37,7 @@ from neuromech.outcome import (
     check_initial_state,
 )
 from neuromech.params import PARAM_NAMES, validate
+from neuromech.recording import Records, Sink
 from neuromech.walker import LEG_Q, LEGS, SimConfig, load_walker, output_layout, state_layout
 
 __all__ = ["FALL_HIP_FRACTION", "FALL_PITCH", "MAX_DURATION", "RUNAWAY_SPEED", "STATUSES", "SimResult", "Status",
@@ -254,12 +255,17 @@ def _check_x0(x0, n: int) -> np.ndarray:
 
 
 def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None,
-             x0: np.ndarray | None = None, backend: str = "auto", timeout: float | None = None) -> SimResult:
+             x0: np.ndarray | None = None, backend: str = "auto", timeout: float | None = None,
+             sink: Sink | None = None, keep: int | None = None) -> SimResult:
     """Simulate ``duration`` seconds (or until the run falls or blows up) with parameters ``p``.
 
     ``x0``: initial state (default :func:`initial_state`, checked for isometric muscle
     equilibrium; a given ``x0`` is checked for finite, physical values only); ``timeout``:
-    wall-clock limit in seconds (checked between chunks; ``None`` = none).  Wrong types or
+    wall-clock limit in seconds (checked between chunks; ``None`` = none).  ``sink(t, X, Y)``
+    receives every recorded piece in time order as it is simulated (e.g. a CSV written chunk
+    by chunk, :class:`neuromech.writers.TimeseriesWriter`); ``keep``: at most this many of the
+    latest samples stay in the result (``None``: all; see :mod:`neuromech.recording`), so a long
+    run needs bounded memory (``res.t[0]`` says where its records start).  Wrong types or
     values of the arguments raise ValueError naming the argument; every accepted run returns
     a :class:`SimResult` with its :class:`Status`.
     """
@@ -274,6 +280,7 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
         raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
     if timeout is not None:
         timeout = real_number("timeout", timeout, 0.0, math.inf, lo_open=True, unit="s")
+    records = Records(keep, sink)
     L = state_layout(cfg)
     if x0 is not None:
         x0 = _check_x0(x0, L.size)
@@ -297,13 +304,14 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
         if v is not None:
             why = v.cause
     if why is not None:
+        records.append(np.zeros(1), x[None].copy(), y[None].copy())
         return SimResult(t=np.zeros(1), X=x[None].copy(), Y=y[None].copy(), status=Status.INFEASIBLE_START,
                          cause=why, t_end=0.0, cfg=cfg, p=p, **names)
 
     t_start = _time.monotonic()  # the wall-clock limit counts the simulation, not the build
     rec = cfg.record_dt
     n_total = int(math.floor(duration / rec + 1e-9))  # samples on the grid inside the duration
-    ts, Xs, Ys = [np.zeros(1)], [x[None]], [y[None]]
+    records.append(np.zeros(1), x[None], y[None])
     status, cause, done = Status.COMPLETED, "completed", 0
     t_prev = 0.0
     with np.errstate(all="ignore"):
@@ -320,19 +328,13 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
             if v is not None:
                 i = v.index
                 x_before, t_before = (Xc[i - 1], tc[i - 1]) if i > 0 else (x, t_prev)
-                ts.append(tc[:i])
-                Xs.append(Xc[:i])
-                Ys.append(Yc[:i])
+                records.append(tc[:i], Xc[:i], Yc[:i])
                 ref = _refine(fns, p, checker, x_before, t_before, cfg.substeps, cfg.dt)
                 tv, xv, yv, v = ref if ref is not None else (tc[i], Xc[i], Yc[i], v)
-                ts.append(np.array([tv]))
-                Xs.append(xv[None])
-                Ys.append(yv[None])
+                records.append(np.array([tv]), xv[None], yv[None])
                 status, cause = v.status, v.cause
                 break
-            ts.append(tc)
-            Xs.append(Xc)
-            Ys.append(Yc)
+            records.append(tc, Xc, Yc)
             x, t_prev, done = Xc[-1], tc[-1], done + m
         else:
             # steps between the last sample on the grid and the duration
@@ -340,12 +342,10 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
             if k > 0:
                 ref = _refine(fns, p, checker, x, t_prev, k, cfg.dt, keep_last=True)
                 tv, xv, yv, v = ref
-                ts.append(np.array([tv]))
-                Xs.append(xv[None])
-                Ys.append(yv[None])
+                records.append(np.array([tv]), xv[None], yv[None])
                 if v is not None:
                     status, cause = v.status, v.cause
-    t, X, Y = np.concatenate(ts), np.vstack(Xs), np.vstack(Ys)
+    t, X, Y = records.arrays()
     t_end = float(t[-1])
     if status == Status.COMPLETED and abs(t_end - duration) <= 1e-9 * max(1.0, duration):
         t_end = duration

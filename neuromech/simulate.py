@@ -4,6 +4,7 @@
     python -m neuromech.simulate --participant WBDS01 --out DIR    # a shipped participant's own walker
     python -m neuromech.simulate --participant me.toml --params optimum.json --out DIR
     python -m neuromech.simulate --participant WBDS01 --reference my.csv --out DIR
+    python -m neuromech.simulate --participant WBDS01 --duration 3600 --summary-only --out DIR
 
 Without --params a shipped participant walks with its committed walker
 (results/<participant>/optimum.json or walker.json); a parameter file fitted for another body
@@ -11,6 +12,11 @@ gives a one-line warning.  --reference compares the joint angles (and torques an
 file has them) with your own per-cycle data (format: docs/reference-data.md).  A bad argument
 or file gives exit status 2 and one line naming it, before any simulation; the folder is
 replaced atomically (it holds one complete run or nothing new).
+
+Long runs need bounded memory: timeseries.csv is written chunk by chunk as the walker runs
+(--summary-only writes none), and only the latest 24 001 samples stay in memory (120 s at the
+default 5-ms recording, 12 s at --record-every 1); the summary of a longer run covers those
+samples and says so in its summary_window (distance_m, status and time walked: the whole run).
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from neuromech.runner import (
     start_state,
 )
 from neuromech.walker import SimConfig
-from neuromech.writers import write_outputs
+from neuromech.writers import simulate_to_folder
 
 # the runner's names stay importable from here for older code; new code imports neuromech.runner
 __all__ = ["UsageError", "main",
@@ -58,6 +64,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--dt", default=str(SimConfig.dt),
                     help="integrator step, s, in [1e-05, 0.005]; the 20 ms and 5 ms delays must be multiples")
     ap.add_argument("--record-every", default=str(SimConfig.substeps), help="steps per recorded sample, 1-1000")
+    ap.add_argument("--summary-only", action="store_true",
+                    help="write summary.json (and run.png) only, no timeseries.csv")
     return ap
 
 
@@ -100,8 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     def body() -> int:
         args = ap.parse_args(argv)
         p, cfg, part, duration, out, ref = _check_inputs(args)
-        res = simulate(p, duration, cfg)
-        summary = write_outputs(res, out, part, plot=args.plot, reference=ref)
+        summary = simulate_to_folder(p, duration, cfg, out, part, plot=args.plot, reference=ref,
+                                     summary_only=args.summary_only)
         print(json.dumps(summary, indent=1, allow_nan=False))
         return 0
 

@@ -17,7 +17,8 @@ from neuromech.plots import plot_run
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
-__all__ = ["OUTPUT_FILES", "write_outputs", "write_summary", "write_timeseries"]
+__all__ = ["KEEP_SAMPLES", "OUTPUT_FILES", "TimeseriesWriter", "simulate_to_folder", "write_outputs",
+           "write_summary", "write_timeseries"]
 
 #: state columns renamed in ``timeseries.csv`` so that every column name is unique
 STATE_COLUMN_RENAMES = {"time [s]": "state_time [s]"}
@@ -26,13 +27,15 @@ STATE_COLUMN_RENAMES = {"time [s]": "state_time [s]"}
 OUTPUT_FILES = ("timeseries.csv", "summary.json", "run.png")
 
 
-def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = False, reference=None) -> dict:
+def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = False, reference=None,
+                  timeseries: bool = True) -> dict:
     """Write ``timeseries.csv``, ``summary.json`` (and with ``plot`` ``run.png``) into
     ``out_dir``; return the summary (R against ``reference`` when given, a
     :class:`neuromech.reference_data.ReferenceData`).
 
     Atomic: the files are written into a temporary folder beside ``out_dir`` and moved in at
-    the end, so ``out_dir`` holds one complete run or nothing new.  A folder that holds only
+    the end, so ``out_dir`` holds one complete run or nothing new (``timeseries=False``: no
+    ``timeseries.csv``).  A folder that holds only
     a previous run's files is swapped for the new one; in a folder with other files the run's
     files are replaced one by one (each atomically) and stale ones removed.
     """
@@ -40,8 +43,91 @@ def write_outputs(res: SimResult, out_dir: Path, participant=None, plot: bool = 
     if out_dir.exists() and not out_dir.is_dir():
         raise ValueError(f"{out_dir} exists and is not a folder")
     with atomic_folder(out_dir, OUTPUT_FILES) as tmp:
+        if timeseries:
+            write_timeseries(res, tmp / "timeseries.csv")
         summary = _write_files(res, tmp, participant, plot, reference)
     return summary
+
+
+#: samples a command keeps in memory for the summary (120 s at the default 5-ms recording, 12 s
+#: at ``--record-every 1``): ~110 MB of records, ~300 MB peak with the summary, whatever the duration
+KEEP_SAMPLES = 24_001
+
+
+def simulate_to_folder(p, duration: float, cfg, out_dir: Path, participant=None, plot: bool = False,
+                       reference=None, summary_only: bool = False, keep: int = KEEP_SAMPLES) -> dict:
+    """Simulate (:func:`neuromech.runner.simulate`) straight into ``out_dir`` in bounded memory:
+    ``timeseries.csv`` is written chunk by chunk as the run goes (none with ``summary_only``)
+    and at most ``keep`` of the latest samples stay in memory.  The summary (and ``run.png``)
+    of a run with more samples covers its last ``keep`` samples; it then says so in
+    ``summary_window`` and ``distance_m`` is still that of the whole run.  Atomic as
+    :func:`write_outputs`; returns the summary."""
+    from neuromech.runner import simulate
+
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"{out_dir} exists and is not a folder")
+    hip_x: list[float] = []
+
+    with atomic_folder(out_dir, OUTPUT_FILES) as tmp:
+        writer = None if summary_only else TimeseriesWriter(tmp / "timeseries.csv", cfg)
+        x_col = None
+
+        def sink(t, X, Y) -> None:
+            nonlocal x_col
+            if writer is not None:
+                writer(t, X, Y)
+            if x_col is None:
+                from neuromech.walker import state_layout
+
+                x_col = state_layout(cfg).element_names.index("x")
+                hip_x.append(float(X[0, x_col]))
+            hip_x[1:] = [float(X[-1, x_col])]
+
+        try:
+            res = simulate(p, duration, cfg, sink=sink, keep=keep)
+        finally:
+            if writer is not None:
+                writer.close()
+        summary = _write_files(res, tmp, participant, plot, reference)
+        if res.t[0] > 0:
+            summary["summary_window"] = {
+                "from_s": float(res.t[0]), "to_s": float(res.t[-1]), "samples": len(res.t),
+                "note": (f"the run recorded more than {keep} samples: its summary covers the last {keep} "
+                         "(distance_m, status, cause and time_walked_s the whole run)")}
+            if len(hip_x) == 2:
+                summary["distance_m"] = hip_x[1] - hip_x[0]
+            write_summary(summary, tmp / "summary.json")
+    return summary
+
+
+class TimeseriesWriter:
+    """``timeseries.csv`` written piece by piece: call it with ``(t, X, Y)`` rows as they are
+    simulated (a :data:`neuromech.recording.Sink`), then :meth:`close`.  The columns and number
+    formats of :func:`write_timeseries`."""
+
+    def __init__(self, path: str | Path, cfg) -> None:
+        from neuromech.walker import output_layout, state_layout
+
+        L, Y = state_layout(cfg), output_layout()
+        names = L.column_names()
+        self.keep = [k for k, n in enumerate(names) if not n.startswith("buf_")]
+        header = ["time [s]"] + [STATE_COLUMN_RENAMES.get(names[k], names[k]) for k in self.keep] + Y.column_names()
+        if len(set(header)) != len(header):
+            raise AssertionError(f"duplicate timeseries columns: {sorted({h for h in header if header.count(h) > 1})}")
+        self.fmt = ",".join(["%.6g"] + ["%.9g"] * (len(header) - 1))
+        self.path = Path(path)
+        self.fh = self.path.open("w", newline="")
+        csv.writer(self.fh).writerow(header)
+
+    def __call__(self, t, X, Y) -> None:
+        import numpy as np
+
+        rows = np.column_stack([t, X[:, self.keep], Y])
+        np.savetxt(self.fh, rows, fmt=self.fmt, newline="\r\n")  # csv.writer's line end, as before
+
+    def close(self) -> None:
+        self.fh.close()
 
 
 
@@ -49,21 +135,12 @@ def write_timeseries(res: SimResult, path: str | Path) -> Path:
     """``path``: CSV with a header row of unique named columns with units (``time [s]``, every
     state but the delay buffers, every output) and one row per recorded sample.  The state's own
     clock (its ``time`` block, the same instants) is the column ``state_time [s]``."""
-    from neuromech.walker import output_layout, state_layout
-
-    L, Y = state_layout(res.cfg), output_layout()
-    names = L.column_names()
-    keep = [k for k, n in enumerate(names) if not n.startswith("buf_")]
-    header = ["time [s]"] + [STATE_COLUMN_RENAMES.get(names[k], names[k]) for k in keep] + Y.column_names()
-    if len(set(header)) != len(header):
-        raise AssertionError(f"duplicate timeseries columns: {sorted({h for h in header if header.count(h) > 1})}")
-    path = Path(path)
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for i in range(len(res.t)):
-            w.writerow([f"{res.t[i]:.6g}"] + [f"{v:.9g}" for v in res.X[i, keep]] + [f"{v:.9g}" for v in res.Y[i]])
-    return path
+    w = TimeseriesWriter(path, res.cfg)
+    try:
+        w(res.t, res.X, res.Y)
+    finally:
+        w.close()
+    return w.path
 
 
 def write_summary(summary: dict, path: str | Path) -> Path:
@@ -74,7 +151,7 @@ def write_summary(summary: dict, path: str | Path) -> Path:
 
 
 def _write_files(res: SimResult, folder: Path, participant, plot: bool, reference=None) -> dict:
-    write_timeseries(res, folder / "timeseries.csv")
+    """``summary.json`` (and ``run.png``) of ``res`` into ``folder``; returns the summary."""
     summary = summarize(res) if reference is None else summarize(res, reference)
     if participant is not None:
         summary["participant"] = json_ready({"name": participant.name, "body_mass_kg": participant.body_mass_kg,
