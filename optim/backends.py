@@ -11,7 +11,8 @@ pymoo elementwise runner over a backend is :class:`optim.search.StoreRunner`.
   the compiled walker from the shared cache once, nothing compiled is pickled), one task at a
   time each.  A task that runs longer than ``timeout_s`` is recorded as "timed_out" and its
   worker killed and replaced; a worker that dies (segfault, OOM kill) is replaced and its task
-  retried up to ``retries`` times, then recorded as "crashed".
+  retried up to ``retries`` times, then recorded as "crashed".  Workers end when their parent
+  does, ``kill -9`` included, within a second (:func:`optim.orphan.exit_with_parent`).
 * ``dask``: a ``distributed`` scheduler at ``address`` (``tcp://host:port``); every worker loads
   the walker from its own (shared) cache on its first task.  At most one task per worker thread
   is in flight, so ``timeout_s`` counts from the start of the task; a timed-out task is
@@ -92,8 +93,13 @@ class SerialBackend(Backend):
 # ----------------------------------------------------------------------------- processes
 
 
-def _worker_main(conn, spec: ProblemSpec) -> None:
-    """A local worker: load once, then evaluate ``(i, x)`` messages until EOF or ``None``."""
+def _worker_main(conn, spec: ProblemSpec, parent_pid: int | None = None) -> None:
+    """A local worker: load once, then evaluate ``(i, x)`` messages until EOF or ``None``; it
+    ends with its parent ``parent_pid`` (:func:`optim.orphan.exit_with_parent`)."""
+    if parent_pid is not None:
+        from optim.orphan import exit_with_parent
+
+        exit_with_parent(parent_pid)
     try:
         context(spec).warm_up()
         conn.send(("ready", os.getpid()))
@@ -113,7 +119,7 @@ def _worker_main(conn, spec: ProblemSpec) -> None:
 class _Worker:
     def __init__(self, mpctx, spec: ProblemSpec) -> None:
         self.conn, child = mpctx.Pipe()
-        self.proc = mpctx.Process(target=_worker_main, args=(child, spec), daemon=True)
+        self.proc = mpctx.Process(target=_worker_main, args=(child, spec, os.getpid()), daemon=True)
         self.proc.start()
         child.close()
         self.ready = False
