@@ -7,7 +7,8 @@
    version string and flags.  A change to any of them gives a new key, i.e. a rebuild.
 2. On a hit, the functions are loaded from ``<cache>/<name>-<key>/lib<name>.so`` with
    ``casadi.external`` -- no symbolic work at all.
-3. On a miss, ``builder()`` makes the SX functions, one ``CodeGenerator`` writes one C file,
+3. On a miss, one line on stderr says so (:func:`progress`); ``builder()`` makes the SX
+   functions, one ``CodeGenerator`` writes one C file,
    the system compiler builds it with optimisation on, and the folder is moved into place
    with one atomic ``rename`` while holding an exclusive file lock, so two processes that
    build the same key at once neither corrupt nor duplicate the entry.
@@ -163,6 +164,24 @@ def generate_c(fns: dict[str, ca.Function], folder: Path, basename: str) -> Path
     return folder / f"{basename}.c"
 
 
+#: rough first-build times (s) quoted by :func:`progress` (measured on a laptop core)
+BUILD_SECONDS = {"walker": 30, "body": 10}
+
+
+def progress(name: str, kind: str) -> None:
+    """One line on stderr before an actual build (a cache miss): what is compiled and about how
+    long it takes, so a first run is not silent; ``$NEUROMECH_QUIET_BUILD=1`` turns it off."""
+    if os.environ.get("NEUROMECH_QUIET_BUILD"):
+        return
+    eta = BUILD_SECONDS.get(name)
+    how = f"first run, ~{eta} s" if eta else "first run"
+    what = "compiling" if kind == "c" else "building (virtual machine)"
+    try:
+        print(f"{what} the {name} ({how}; cached in {cache_dir()}) ...", file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # no usable stderr
+        pass
+
+
 def _load(folder: Path, meta: dict) -> dict[str, ca.Function]:
     if meta["backend"] == "c":
         lib = str(folder / meta["library"])
@@ -205,6 +224,7 @@ def load_or_build(
         fcntl.flock(lock, fcntl.LOCK_EX)
         if meta_file.exists():  # built by another process while we waited
             return _load(folder, json.loads(meta_file.read_text()))
+        progress(name, kind)
         t0 = time.perf_counter()
         fns = builder()
         tmp = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=root))

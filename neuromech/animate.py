@@ -1,12 +1,14 @@
 """Animation of a simulated walk: stick figure, muscles and clutch units, GRF arrows.
 
-The seven segments are drawn as a stick figure (right leg dark, left leg light); each leg's
+The seven segments are drawn as a stick figure (right leg dark blue, left leg light blue, as the
+legend says); each leg's
 nine muscle-tendon units (three Hill-type muscles, six clutch springs, :mod:`neuromech.mtu`)
 as lines beside the joints they span -- behind or in front as their moment arms act (a unit
 that a + rotation lengthens lies on the side that opens) -- coloured and thickened by their
 force over F_max; the ground reaction force of each foot as an arrow at its centre of
 pressure (the resultant of heel and ball forces, :func:`neuromech.opensim_export.foot_loads`;
-1 body weight = ``GRF_SCALE`` m); a time label.  The view follows the hip.
+1 body weight = ``GRF_SCALE`` m); a time label.  The view follows the hip.  A walker that
+falls or blows up is animated up to that moment, and the command says so (``outcome_line``).
 
 The units' lines are a picture, not geometry: the model's moment arms are constant and its
 units have no paths.
@@ -32,6 +34,7 @@ from neuromech.opensim_export import foot_loads
 GRF_SCALE = 0.6          # m of arrow per body weight
 UNIT_OFFSET = 0.045      # m beside the bone
 LEG_COLOURS = {"r": "tab:blue", "l": "lightsteelblue"}
+LEG_NAMES = {"r": "right", "l": "left"}
 _JOINT_SEGMENTS = {"hip": ("hat", "thigh"), "knee": ("thigh", "shank"), "ankle": ("shank", "foot")}
 
 
@@ -177,7 +180,9 @@ def animate(res, out: str | Path, fps: float = 25.0, speed: float = 1.0, title: 
     ax.set_title(title or "neuromech walker", fontsize=10)
     bones = {}
     for leg in ("l", "r"):       # left behind, right in front
-        bones[leg] = ax.plot([], [], "-o", color=LEG_COLOURS[leg], lw=3, ms=3, zorder=3)[0]
+        bones[leg] = ax.plot([], [], "-o", color=LEG_COLOURS[leg], lw=3, ms=3, zorder=3,
+                             label=f"{LEG_NAMES[leg]} leg")[0]
+    ax.legend(handles=[bones["r"], bones["l"]], loc="upper right", fontsize=8, framealpha=0.8)
     trunk = ax.plot([], [], "-o", color="0.15", lw=5, ms=4, zorder=3)[0]
     unit_lines = {(leg, u): ax.plot([], [], "-", lw=1.5, solid_capstyle="round", zorder=4)[0]
                   for leg in ("l", "r") for u in d["units"][leg]}
@@ -216,6 +221,15 @@ def animate(res, out: str | Path, fps: float = 25.0, speed: float = 1.0, title: 
     return out
 
 
+def outcome_line(written: Path, res, duration: float) -> str:
+    """What the command printed after writing ``written``: the file, and for a walk that did not
+    complete ``duration`` s, its status, cause and why the animation is shorter."""
+    if res.completed:
+        return f"wrote {written} ({res.t_end:.2f} s walked)"
+    return (f"wrote {written}, but the walker {res.status} at t = {res.t_end:.2f} s ({res.cause}): the animation "
+            f"shows {res.t_end:.2f} s of the {duration:g} s asked for")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring): every argument checked before the simulation."""
     from matplotlib import animation
@@ -240,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         res = simulate(p, args.duration)
         written = animate(res, out, fps, speed,
                           title=f"participant {args.participant}: {res.t_end:.2f} s, {res.status}")
-        print(f"wrote {written}")
+        print(outcome_line(written, res, args.duration))
         return 0
 
     return run(ap.prog, body)

@@ -88,9 +88,25 @@ def headline(out: Path) -> list[str]:
             if st["mean"] is None:
                 lines.append(f"- {name}: {head[k]}: n/a (no participant)")
             else:
-                sd = "n/a" if st["sd"] is None else f"{st['sd']:.3g}"
-                lines.append(f"- {name}: {head[k]}: {st['mean']:.3g} ± {sd} (n = {st['n']})")
+                lines.append(f"- {name}: {head[k]}: {mean_sd_text(st['mean'], st['sd'])} (n = {st['n']})")
     return lines
+
+
+def mean_sd_text(mean: float, sd: float | None) -> str:
+    """``"1.34 ± 0.02"``: the mean to 3 significant figures and the SD to the same decimal
+    places (at least one significant figure of the SD), so both read at one precision."""
+    import math
+
+    mean_text = f"{mean:.3g}"
+    if sd is None:
+        return f"{mean_text} ± n/a"
+    if "e" in mean_text or not math.isfinite(mean) or not math.isfinite(sd):
+        return f"{mean_text} ± {sd:.1g}"
+    decimals = len(mean_text.split(".")[1]) if "." in mean_text else 0
+    if sd != 0:
+        decimals = max(decimals, -math.floor(math.log10(abs(sd))))
+    mean_text = f"{mean:.{decimals}f}"
+    return f"{mean_text} ± {sd:.{decimals}f}"
 
 
 def write_index(out: Path, study: Study, written: dict[str, list[Path]], failed: dict[str, str]) -> Path:

@@ -78,3 +78,26 @@ def test_cli(tmp_path, capsys):
     out = tmp_path / "c.gif"
     assert animate.main(["--participant", "1", "--duration", "0.1", "--fps", "10", "--out", str(out)]) == 0
     assert out.exists() and "wrote" in capsys.readouterr().out
+
+
+def test_a_walker_that_fell_is_reported_with_why_the_animation_is_shorter(tmp_path):
+    from neuromech.inputs import load_body, load_params
+    from neuromech.runner import simulate
+
+    fell = simulate(load_params(None, load_body(1)), 3.0)  # participant 1 on the nominal values falls at ~2.3 s
+    assert fell.status == "fell"
+    line = animate.outcome_line(tmp_path / "w.gif", fell, 3.0)
+    assert "fell at t = 2.28 s" in line and "hip too low" in line and "of the 3 s asked for" in line
+    ok = simulate(load_params(None, load_body(1)), 0.2)
+    assert animate.outcome_line(tmp_path / "w.gif", ok, 0.2) == f"wrote {tmp_path / 'w.gif'} (0.20 s walked)"
+
+
+def test_the_gif_says_which_leg_is_which(short_run, tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    seen = []
+    real = matplotlib.axes.Axes.legend
+    monkeypatch.setattr(matplotlib.axes.Axes, "legend",
+                        lambda self, *a, **k: seen.append([h.get_label() for h in k["handles"]]) or real(self, *a, **k))
+    animate.animate(short_run, tmp_path / "l.gif", fps=5)
+    assert seen == [["right leg", "left leg"]]

@@ -172,3 +172,12 @@ def test_generated_helpers_are_inline_and_fmax_fmin_keep_their_results(tmp_path)
             want = [libm.fmax(a, b), libm.fmin(a, b), -1.0 if a < 0 else 1.0 if a > 0 else a, a * a]
             for u, v in zip(got, want):
                 assert (np.isnan(u) and np.isnan(v)) or (u == v and np.signbit(u) == np.signbit(v)), (a, b, got, want)
+
+
+def test_a_build_says_so_on_stderr_once_and_a_cache_hit_is_silent(cache, tmp_path, capsys):
+    src = _src(tmp_path)
+    cc.load_or_build("walker", _toy_builder([]), [src], backend="c")
+    first = capsys.readouterr().err.splitlines()
+    assert len(first) == 1 and first[0].startswith("compiling the walker (first run, ~30 s;")
+    cc.load_or_build("walker", _toy_builder([]), [src], backend="c")
+    assert capsys.readouterr().err == ""

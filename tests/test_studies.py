@@ -302,3 +302,11 @@ def test_cycle_figure_script_gives_fig4_and_fig5_their_named_build_and_main(stud
         assert f"python -m studies.{mod.NAME}: wrote" in capsys.readouterr().out
         assert (tmp_path / f"{mod.NAME}.txt").read_text() == f"WBDS04: no results folder {results / 'WBDS04'}\n"
         assert (tmp_path / f"{mod.NAME}.png").is_file()
+
+
+def test_index_prints_mean_and_sd_at_one_precision() -> None:
+    from studies.run_all import mean_sd_text
+
+    assert mean_sd_text(1.34, 0.0156) == "1.34 ± 0.02"
+    assert mean_sd_text(0.736, 0.049) == "0.736 ± 0.049"
+    assert mean_sd_text(0.5, None) == "0.5 ± n/a"
