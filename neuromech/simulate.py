@@ -6,6 +6,7 @@
     python -m neuromech.simulate --participant WBDS01 --reference my.csv --out DIR
     python -m neuromech.simulate --push 5,0.1,100 --push 9,0.1,-100 --out DIR   # pushes on the trunk
     python -m neuromech.simulate --ground steps.csv --slope 2 --out DIR          # a profile, uphill 2 deg
+    python -m neuromech.simulate --participant WBDS01 --duration 3600 --summary-only --out DIR
 
 Without --params a shipped participant walks with its committed walker
 (results/<participant>/optimum.json or walker.json); a parameter file fitted for another body
@@ -15,6 +16,11 @@ and --slope perturb the walk (neuromech/environment.py: a force on the trunk's c
 a piecewise-linear ground height under the heels and balls, tilted gravity for a slope).  A bad argument
 or file gives exit status 2 and one line naming it, before any simulation; the folder is
 replaced atomically (it holds one complete run or nothing new).
+
+Long runs need bounded memory: timeseries.csv is written chunk by chunk as the walker runs
+(--summary-only writes none), and only the latest 24 001 samples stay in memory (120 s at the
+default 5-ms recording, 12 s at --record-every 1); the summary of a longer run covers those
+samples and says so in its summary_window (distance_m, status and time walked: the whole run).
 """
 
 from __future__ import annotations
@@ -41,7 +47,7 @@ from neuromech.runner import (
     start_state,
 )
 from neuromech.walker import SimConfig
-from neuromech.writers import write_outputs
+from neuromech.writers import simulate_to_folder
 
 # the runner's names stay importable from here for older code; new code imports neuromech.runner
 __all__ = ["UsageError", "main",
@@ -69,6 +75,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="ground profile, a CSV 'x_m,height_m' with strictly increasing x, piecewise linear, "
                          "flat beyond its ends, height 0 for x in [-1, 1] m")
     ap.add_argument("--slope", default="0", metavar="DEG", help="uniform slope, degrees, + uphill, in [-30, 30]")
+    ap.add_argument("--summary-only", action="store_true",
+                    help="write summary.json (and run.png) only, no timeseries.csv")
     return ap
 
 
@@ -141,8 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     def body() -> int:
         args = ap.parse_args(argv)
         p, cfg, part, duration, out, ref, pert = _check_inputs(args)
-        res = simulate(p, duration, cfg, perturbations=pert)
-        summary = write_outputs(res, out, part, plot=args.plot, reference=ref)
+        summary = simulate_to_folder(p, duration, cfg, out, part, plot=args.plot, reference=ref,
+                                     summary_only=args.summary_only, perturbations=pert)
         print(json.dumps(summary, indent=1, allow_nan=False))
         return 0
 

@@ -228,6 +228,9 @@ class Trial:
     pushes: tuple[tuple[float, float, float, float], ...] = ()
     slope_deg: float = 0.0
 
+    def __post_init__(self) -> None:  # pushes as tuples (a JSON round trip gives lists)
+        object.__setattr__(self, "pushes", tuple(tuple(float(v) for v in u) for u in self.pushes))
+
     def perturbations(self):
         """The trial's :class:`neuromech.environment.Perturbations`, or None on quiet level ground."""
         if not self.pushes and self.slope_deg == 0.0:
