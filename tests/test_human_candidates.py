@@ -33,7 +33,22 @@ def test_the_human_candidate_walks_in_the_band_and_closes_its_energy_budget(cand
 
 def test_the_human_candidate_is_closer_to_people_than_the_shipped_nominal_set(candidate_walk, nominal_walk):
     new, old = (M.human_measures_of(r, 5.0) for r in (candidate_walk, nominal_walk))
-    assert new["peak_grf_bw"] < 2.5 < old["peak_grf_bw"]
+    assert new["peak_grf_bw"] < 1.5 < old["peak_grf_bw"]  # issue 15's bound: human heel strikes
     assert new["pitch_abs_deg"] < 6.0 < old["pitch_abs_deg"]
+    assert new["limit_work_J_per_kg"] < old["limit_work_J_per_kg"]
     assert new["cot"] < old["cot"]
     assert M.human_penalty(candidate_walk, 5.0) < 0.5 * M.human_penalty(nominal_walk, 5.0)
+
+
+@pytest.mark.slow
+def test_the_human_candidate_walks_60_s_in_the_band_and_at_the_half_step():
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+    from neuromech.walker import SimConfig
+
+    p = load_params(CANDIDATE, None)
+    long = simulate(p, 60.0)
+    x, t = long.x("x"), long.t
+    k = t >= 20.0
+    assert long.completed and 1.2 <= (x[-1] - x[k][0]) / (t[-1] - t[k][0]) <= 1.35
+    assert simulate(p, 20.0, SimConfig(dt=2.5e-4, substeps=20)).completed
