@@ -235,7 +235,8 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
-#: Nominal values of the 28 optimisation parameters: a walker found by ``studies/walk_search.py``
+#: Nominal values of the 28 optimisation parameters: a walker found by the walk search of the time
+#: (``studies/walk_search.py``, since moved into ``optim/``: a CMA-ES stage of ``python -m optim.fit``)
 #: (CMA-ES; cost: the worse of several 20-s simulations, scoring falls by time walked and
 #: completed walks by the speed band 1.2-1.35 m/s, COT, R of the joint angles, the paper's
 #: mechanisms and the stance shape, ``neuromech.mechanisms.mechanism_penalty`` and
@@ -278,14 +279,15 @@ TUNED: dict[str, float] = {
     "ankle_ref": -0.2631856993261462,  # was 0
     "knee_ref": 0.9141401604216912,  # was 0.6
 }
-_TUNED_NOTE = "found by the walk search (studies/walk_search.py) so the nominal body walks"
+_TUNED_NOTE = "the walk search (now a CMA-ES stage of optim.fit) chose the nominal value so the nominal body walks"
 
 
 def _tuned(spec: ParamSpec) -> ParamSpec:
     if spec.name not in TUNED:
         return spec
     return dataclasses.replace(spec, nominal=TUNED[spec.name],
-                               source=f"{spec.source}; nominal {spec.nominal:.4g} {_TUNED_NOTE}")
+                               source=f"{spec.source}; literature/assumed value {spec.nominal:.4g}, replaced: "
+                                      f"{_TUNED_NOTE}")
 
 
 NEURO_PARAMS = tuple(_tuned(s) for s in NEURO_PARAMS)
