@@ -102,6 +102,36 @@ def _reject_duplicates(pairs):
     return out
 
 
+def read_param_json(path: str | Path) -> dict:
+    """The JSON object of a parameter file (names to values, and the recorded body
+    ``"_participant"``), read as :func:`load_params` and ``optim`` read it: duplicate names, a
+    missing file, bad text or JSON and a non-object refused by a ValueError naming the file; NaN
+    and Infinity read as floats so that the caller names their field."""
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"{path}: no such file")
+    if not path.is_file():
+        raise ValueError(f"{path}: is not a file (a JSON object of parameter names to values is expected)")
+    try:
+        # NaN and Infinity are read as floats so that with_values names their field
+        values = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_reject_duplicates,
+                            parse_constant=float)
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not UTF-8 text ({e.reason})") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
+    except RecursionError:
+        raise ValueError(f"{path}: invalid JSON: nested too deeply") from None
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read: {e.strerror}") from None
+    if not isinstance(values, dict):
+        raise ValueError(f"{path}: expected a JSON object of parameter names to values, "
+                         f"got {type(values).__name__}")
+    return values
+
+
 def load_params(path: str | Path | None, body=None, warn: bool = True) -> np.ndarray:
     """Parameters: nominal (with ``body`` segments: a body parameter vector or a participant of
     :func:`load_participant`), overridden by a JSON file ``{"name": value, ...}``; a missing
@@ -122,27 +152,7 @@ def load_params(path: str | Path | None, body=None, warn: bool = True) -> np.nda
     p = nominal_params(body)
     if path is not None:
         path = Path(path)
-        if not path.exists():
-            raise ValueError(f"{path}: no such file")
-        if not path.is_file():
-            raise ValueError(f"{path}: is not a file (a JSON object of parameter names to values is expected)")
-        try:
-            # NaN and Infinity are read as floats so that with_values names their field
-            values = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_reject_duplicates,
-                                parse_constant=float)
-        except UnicodeDecodeError as e:
-            raise ValueError(f"{path}: not UTF-8 text ({e.reason})") from None
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
-        except ValueError as e:
-            raise ValueError(f"{path}: {e}") from None
-        except RecursionError:
-            raise ValueError(f"{path}: invalid JSON: nested too deeply") from None
-        except OSError as e:
-            raise ValueError(f"{path}: cannot read: {e.strerror}") from None
-        if not isinstance(values, dict):
-            raise ValueError(f"{path}: expected a JSON object of parameter names to values, "
-                             f"got {type(values).__name__}")
+        values = read_param_json(path)
         try:
             values, meta = split_meta(values)
             p = with_values(p, values)

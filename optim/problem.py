@@ -14,7 +14,6 @@ constraints, the first trial's metrics, every trial's facts, the decoded values)
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -61,21 +60,11 @@ class ProblemSpec:
 
 def read_param_file(path: str | Path) -> dict[str, float]:
     """``{name: value}`` of a parameter JSON (as ``python -m neuromech.simulate --params``)."""
+    from neuromech.inputs import read_param_json
     from neuromech.paramfile import split_meta
     from neuromech.params import PARAM_INDEX
 
-    try:
-        values = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read: {e.strerror}") from None
-    except UnicodeDecodeError as e:
-        raise ValueError(f"{path}: not UTF-8 text ({e.reason})") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
-    except RecursionError:
-        raise ValueError(f"{path}: invalid JSON: nested too deeply") from None
-    if not isinstance(values, dict):
-        raise ValueError(f"{path}: expected a JSON object of parameter names to values")
+    values = read_param_json(path)
     try:
         values = split_meta(values)[0]  # the recorded body ("_participant") is not a parameter
     except ValueError as e:
