@@ -190,6 +190,10 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     _p("thigh_ref1", "rad", "thigh angle reference before max knee extension (forward +)", 0.45, -1.0, 2.0,
        "assumed: Winter 1991 peak thigh flexion; upper bound 2.0 rad (~115 deg, about the hip's flexion range; "
        "1.5 was reached by the walk search, run s12, expanded by " + _EH + ")", True),
+    _p("swing_late_dref", "rad", "late swing (knee state 4): thigh reference thigh_ref1 - this", 0.0, 0.0, 2.5,
+       "ours (issue 15): Endo & Herr's single protraction reference, when beyond reach, keeps the hip flexor "
+       "saturated through late swing against the knee-hip posterior clutch; a lower late reference lets it hold "
+       "the thigh where it is.  Nominal 0 keeps the walkers found before"),
     _p("thigh_retract", "rad", "swing retraction after max knee extension: reference thigh_ref1 - this", 0.1,
        0.0, 2.5, "assumed; the paper's second reference angle, written as a difference so it is the smaller; "
        "upper bound 2.5 (1.0 and then 1.5 were reached by the walk search, runs s7 and p01, expanded by "

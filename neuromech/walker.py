@@ -352,8 +352,11 @@ def controls(leg: str, sm: Machines, apf: HillUnit, hf: HillUnit, hip, hip_rate,
     he_st, hf_st = reflex.hat_balance(pitch_d, pitch_rate_d, P, leg_load)
     # swing: protraction to thigh_ref1, then (knee state 1 in swing: after maximum knee
     # extension, or landed but not yet flat) retraction to thigh_ref1 - thigh_retract
+    # swing_late_dref (issue 15, nominal 0) lowers the reference once the knee extends in late swing,
+    # so that the flexor can hold a thigh angle it reaches instead of pulling towards thigh_ref1
     ref = ca.if_else(fsm.in_state(sm.knee, fsm.Knee.EARLY_STANCE), P["thigh_ref1"] - P["thigh_retract"],
-                     P["thigh_ref1"])
+                     ca.if_else(fsm.in_state(sm.knee, fsm.Knee.LATE_SWING), P["thigh_ref1"] - P["swing_late_dref"],
+                                P["thigh_ref1"]))
     he_sw, hf_sw = reflex.thigh_swing(delay.delayed(S[f"buf_thigh_{leg}"], thigh),
                                       delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P, pitch_d,
                                       delay.delayed(S[f"buf_hf_l_{leg}"], hf.lce))
