@@ -29,7 +29,9 @@ class Stage:
     """One search: ``algorithm`` (:data:`ALGORITHMS`) on ``cost`` within ``budget``, seeded by
     ``seed``; ``pop_size``; ``sigma`` (cma: initial step, unit coordinates); ``start_sigma``
     (nsga2: SD of the perturbations of the start designs that fill the first generation; 0:
-    uniform random); ``design``: the design space's changes to the paper's 28 parameters."""
+    uniform random); ``restarts`` (cma: IPOP restarts from the best design so far, each with twice
+    the population, once CMA-ES's own tolerances stop it); ``design``: the design space's changes
+    to the paper's 28 parameters."""
 
     name: str = "nsga2"
     algorithm: str = "nsga2"
@@ -39,6 +41,7 @@ class Stage:
     pop_size: int = 100
     sigma: float = 0.04
     start_sigma: float = 0.0
+    restarts: int = 0  #: cma: restarts from the best after its own tolerances stop it (pop doubled each)
     design: tuple[tuple[str, float, float], ...] = ()  #: :func:`optim.space.design_scaling`
 
     def __post_init__(self) -> None:
@@ -48,7 +51,8 @@ class Stage:
     def as_json(self) -> dict:
         """What a resume must match (the budget may change)."""
         return {"algorithm": self.algorithm, "seed": self.seed, "pop_size": self.pop_size,
-                **({"sigma": self.sigma} if self.algorithm == "cma" else {"start_sigma": self.start_sigma})}
+                **({"sigma": self.sigma, **({"restarts": self.restarts} if self.restarts else {})}
+                   if self.algorithm == "cma" else {"start_sigma": self.start_sigma})}
 
 
 def initial_population(stage: Stage, problem, starts: list[np.ndarray]):
@@ -83,4 +87,7 @@ def make_algorithm(stage: Stage, problem, starts: list[np.ndarray]):
     if problem.n_obj != 1:
         raise ValueError(f"stage {stage.name!r}: CMA-ES minimises one objective, the cost has {problem.n_obj}")
     x0 = np.asarray(starts[0], float) if starts else np.full(problem.n_var, 0.5)
+    if stage.restarts:
+        return CMAES(x0=x0, sigma=stage.sigma, pop_size=stage.pop_size, restarts=stage.restarts,
+                     restart_from_best=True, incpopsize=2)
     return CMAES(x0=x0, sigma=stage.sigma, pop_size=stage.pop_size)

@@ -21,6 +21,7 @@ relative to the file)::
     seed = 1
     pop_size = 16
     sigma = 0.04                  # cma: initial step, unit coordinates
+    restarts = 0                  # cma: restarts from the best once its tolerances stop it (0-20)
     duration = 20.0               # s, of every trial without its own
     band = [1.2, 1.35]            # m/s, the speed band the terms and the walker test use
     stride_s = "none"             # the shape penalty's stride range [lo, hi] (s), or "none"
@@ -95,9 +96,9 @@ class ScenarioError(ConfigError):
 
 
 TOP_KEYS = ("participant", "start", "params", "stage", *BACKEND_KEYS)
-STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "duration", "dt", "band", "stride_s",
-              "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight", "mechanism_weights",
-              "shape_weights", "budget", "design", "reference")
+STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "restarts", "duration", "dt", "band",
+              "stride_s", "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight",
+              "mechanism_weights", "shape_weights", "budget", "design", "reference")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
 TRIAL_KEYS = ("body", "speed", "dt", "duration", "push", "slope_deg")
 #: a stage's budget where its table does not say (NSGA-II: the paper's stall rule; CMA-ES, whose
@@ -292,6 +293,10 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
         kw["pop_size"] = int_field(f"{where}.pop_size", d["pop_size"], 2, 100000)
     if "sigma" in d:
         kw["sigma"] = number_field(f"{where}.sigma", d["sigma"], 0.0, 1.0, lo_open=True)
+    if "restarts" in d:
+        if d["algorithm"] != "cma":
+            raise ScenarioError(f"{where}.restarts: only a cma stage restarts (this one is {d['algorithm']!r})")
+        kw["restarts"] = int_field(f"{where}.restarts", d["restarts"], 0, 20)
     if "start_sigma" in d:
         kw["start_sigma"] = number_field(f"{where}.start_sigma", d["start_sigma"], 0.0, 1.0)
     kw["budget"] = budget_field(d.get("budget", {}), BUDGET_KEYS, f"{where}.budget", DEFAULT_BUDGETS[d["algorithm"]])

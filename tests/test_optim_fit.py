@@ -10,6 +10,7 @@ import sqlite3
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from optim.fit import main
@@ -147,6 +148,7 @@ def test_the_documented_scenario_example_parses_into_its_stages(tmp_path: Path) 
     assert [st.name for st in s.stages] == ["walk", "nsga"] and s.start == "closest"
     walk, nsga = s.stages
     assert walk.algorithm == "cma" and len(walk.cost.trials) == 4 and walk.cost.perturb.n == 2
+    assert walk.restarts == 0 and "restarts" not in walk.as_json()
     assert dict(walk.cost.objectives[0].walk)["one_minus_r"] == 2.0 and walk.budget.target == 0.4
     assert nsga.cost.mechanism_max == 0.2 and [dict(o.walk) for o in nsga.cost.objectives] == [{"eq12": 1.0},
                                                                                                {"eq14": 1.0}]
@@ -161,6 +163,7 @@ def test_the_documented_scenario_example_parses_into_its_stages(tmp_path: Path) 
     (("trials = [{speed = 1.25}", "trials = [{speed = 9.0}"), "stage[0].trials[0].speed"),
     (('name = "nsga"', 'name = "walk"'), "stage names"),
     (('objectives = ["eq12", "eq14"]', 'objectives = ["eq12", "cot_of_nothing"]'), "cot_of_nothing"),
+    (("pop_size = 4", "pop_size = 4\nrestarts = 2"), "stage[1].restarts: only a cma stage"),
 ])
 def test_a_bad_scenario_field_is_refused_by_name(change: tuple[str, str], field: str, tmp_path: Path, capsys) -> None:
     folder = _folder(tmp_path)
@@ -204,3 +207,15 @@ def test_a_stage_budget_defaults_by_algorithm_and_none_switches_a_rule_off(tmp_p
     text = TINY.replace("generations = GENERATIONS", 'generations = 5\nstall_generations = "none"')
     (folder / "fit.toml").write_text(text)
     assert load_scenario(folder / "fit.toml").stages[0].budget.stall_generations is None
+
+
+def test_a_cma_stage_with_restarts_builds_an_ipop_cma_es_that_restarts_from_the_best() -> None:
+    from optim.algorithms import Stage, make_algorithm
+
+    class _Problem:
+        n_obj, n_var = 1, 3
+
+    stage = Stage(name="w", algorithm="cma", pop_size=8, sigma=0.1, restarts=3)
+    algo = make_algorithm(stage, _Problem(), [np.full(3, 0.5)])
+    assert algo.restarts == 3 and algo.restart_from_best is True and algo.incpopsize == 2
+    assert stage.as_json()["restarts"] == 3
