@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 __all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_COT_DISTANCE", "MIN_SWING", "analysed_strides", "body_mass",
            "body_weight", "correlations", "cost_of_transport", "energetics", "energy_balance", "gait_events",
            "HUMAN_MEASURES", "human_measures", "json_ready",
-           "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers", "valid_part"]
+           "metabolic_by_phase", "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers", "valid_part"]
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
 MET_MODELS = {"krishnaswamy2011": ("state", "E_met_kr"), "umberger2003": ("output", "P_met_um"),
@@ -167,7 +167,7 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
                  stride_time_s=None, stride_length_m=None, strides_analysed=0,
                  cot_J_per_N_m=dict.fromkeys(MET_MODELS),
                  cot_note="net muscle metabolic energy (no basal rate) / (body weight x distance)",
-                 R=None, energetics=None, human=None, energy_balance=None)
+                 R=None, energetics=None, human=None, metabolic_by_phase=None, energy_balance=None)
     out.update(empty)
     if res.status == Status.INFEASIBLE_START:
         undefined["run"] = "infeasible start: nothing was simulated"
@@ -205,10 +205,11 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
         out["R"] = section("R", lambda: correlations(v, strides, reference))
         out["energetics"] = section("energetics", lambda: energetics(v, strides))
         out["human"] = section("human", lambda: human_measures(v, strides))
+        out["metabolic_by_phase"] = section("metabolic_by_phase", lambda: metabolic_by_phase(v, strides))
         out["energy_balance"] = section("energy_balance", lambda: energy_balance(v, strides))
     else:
         undefined["R"] = undefined["energetics"] = f"{len(strides)} right heel strikes analysed, at least 2 needed"
-        undefined["human"] = undefined["energy_balance"] = undefined["R"]
+        undefined["human"] = undefined["energy_balance"] = undefined["metabolic_by_phase"] = undefined["R"]
     out["undefined"] = undefined
     return json_ready(out)
 
@@ -389,6 +390,37 @@ def human_measures(res: SimResult, strides: np.ndarray) -> dict:
         for sign in ("pos", "neg"):
             w = res.x(f"W_joint_{sign}_{j}_r")
             out[f"{j}_work_{sign}_J_per_kg"] = float(w[i1] - w[i0]) / n / mass
+    return out
+
+
+#: a stimulation at or above this counts as saturated in :func:`metabolic_by_phase`
+SATURATED_STIM = 0.95
+
+
+def metabolic_by_phase(res: SimResult, strides: np.ndarray, leg: str = "r") -> dict:
+    """Where each muscle of ``leg`` spends its Krishnaswamy energy over the analysed strides: J
+    per stride in the hip machine's stance and swing (the per-step accumulators ``E_met_kr_*``,
+    each record interval attributed to the phase at its start, so stance + swing is the
+    accumulator's change exactly), and for the three Hill units the mean stimulation in each
+    phase and the fraction of the time at or above :data:`SATURATED_STIM`."""
+    i0, i1 = (int(np.searchsorted(res.t, s)) for s in (strides[0], strides[-1]))
+    i1 = min(i1, len(res.t) - 1)
+    n = len(strides) - 1
+    hip = res.x(f"fsm_hip_{leg}")[i0:i1]
+    phases = {"stance": hip < 1.5, "swing": hip >= 1.5}
+    out: dict = {}
+    prefix, suffix = "E_met_kr_", f"_{leg}"
+    for name in res.x_names:
+        if not (name.startswith(prefix) and name.endswith(suffix)):
+            continue
+        unit = name[len(prefix):-len(suffix)]
+        de = np.diff(res.x(name)[i0:i1 + 1])
+        row = {f"{ph}_J": float(np.sum(de[m])) / n for ph, m in phases.items()}
+        if f"stim_{unit}{suffix}" in res.y_names:
+            stim = res.y(f"stim_{unit}{suffix}")[i0:i1]
+            row.update({f"{ph}_stim": float(np.mean(stim[m])) if m.any() else None for ph, m in phases.items()})
+            row["saturated_fraction"] = float(np.mean(stim >= SATURATED_STIM))
+        out[unit] = row
     return out
 
 

@@ -91,3 +91,23 @@ def test_the_peak_vertical_grf_is_every_steps_not_only_the_records():
         per_stride_coarse.append(fy_coarse[(coarse.t > a - 0.01) & (coarse.t < b - 0.05)].max() / weight)
     assert peak == pytest.approx(float(np.median(per_stride_fine)), rel=1e-6)
     assert peak > float(np.median(per_stride_coarse))
+
+
+def test_metabolic_energy_by_phase_adds_up_to_each_muscles_accumulated_energy_per_stride(nominal_walk):
+    from neuromech import metrics
+
+    res = nominal_walk
+    ev = metrics.gait_events(res)
+    strides = metrics.analysed_strides(ev["r"].heel_strike)
+    by = metrics.metabolic_by_phase(res, strides)
+    assert set(by) == {"APF", "HE", "HF", "AD", "AKP", "KE", "KF", "KHP", "KHA"}
+    i0, i1 = (int(np.searchsorted(res.t, s)) for s in (strides[0], strides[-1]))
+    n = len(strides) - 1
+    for unit, row in by.items():
+        total = (res.x(f"E_met_kr_{unit}_r")[i1] - res.x(f"E_met_kr_{unit}_r")[i0]) / n
+        assert row["stance_J"] + row["swing_J"] == pytest.approx(total, rel=1e-9, abs=1e-9)
+        assert row["stance_J"] >= 0 and row["swing_J"] >= 0
+    # the soleus works in stance: its stance stimulation is well above its swing prestimulation
+    assert by["APF"]["stance_stim"] > 5 * by["APF"]["swing_stim"]
+    assert by["APF"]["stance_J"] > by["APF"]["swing_J"]
+    assert 0.0 <= by["HF"]["saturated_fraction"] <= 1.0
