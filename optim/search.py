@@ -24,6 +24,7 @@ unit cube (same values); a CMA-ES stage refuses (its search distribution lives i
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -414,10 +415,27 @@ class _Loop:
         if self.problem.n_obj == 1 and self.algorithm.opt is not None and len(self.algorithm.opt):
             best = f" | best cost {float(self.algorithm.opt.get('F').min()):.4f}"
         reused = f" | {runner.reused} reused" if runner.reused else ""
+        self._warn_capped(pop)
         print(f"gen {g:4d} | {rate:6.1f} eval/s | walkers {walkers:3d} | in band {in_band:3d} | best COT "
               f"{fmt_num(best_cot)} | best R {fmt_num(best_r)}{best} | front {summary['front_size']:3d} | stall "
               f"{summary['stall']:2d} | evals {self.n_eval:6d} | elapsed {fmt_time(self.clock.elapsed)}{eta}{reused}",
               file=self.out, flush=True)
+
+
+    def _warn_capped(self, pop) -> None:
+        """Once per run: say so when most of a generation's costs sit at an objective's
+        ``walk_cap``: the walkers beyond the cap all score alike, so the search cannot rank them
+        (a scenario whose weights put its start above the cap stalls at the start)."""
+        if getattr(self, "_capped_warned", False):
+            return
+        F = np.atleast_2d(np.asarray(pop.get("F"), float))
+        for k, o in enumerate(self.stage.cost.objectives):
+            if math.isfinite(o.walk_cap) and F.shape[1] > k and np.mean(F[:, k] == o.walk_cap) >= 0.5:
+                print(f"warning: {int(np.sum(F[:, k] == o.walk_cap))} of {len(F)} costs of generation "
+                      f"{self.generation} are at objective {k}'s walk_cap = {o.walk_cap:g}: walkers beyond it are "
+                      f"not ranked; raise walk_cap (and fall_base to at least it)", file=self.out, flush=True)
+                self._capped_warned = True
+                return
 
 
 def final_population(store_or_path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

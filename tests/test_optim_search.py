@@ -159,3 +159,17 @@ def test_a_stage_stops_once_the_walkers_asked_for_are_found(tmp_path: Path) -> N
                         budget=Budget(stall_generations=None, generations=50, walkers=1)),
                   replace(SPEC, cost=cost), tmp_path / "run", SERIAL, starts=[TUNED], out=open(os.devnull, "w"))
     assert s.stop == "1 walker(s) found" and s.first_walker["generation"] == s.generations
+
+
+def test_a_search_whose_costs_sit_at_the_walk_cap_says_so_once(tmp_path: Path) -> None:
+    import io
+    from dataclasses import replace
+
+    capped = replace(COST, objectives=tuple(replace(o, walk_cap=1e-6) for o in COST.objectives))
+    out = io.StringIO()
+    run_stage(_stage(3, cost=capped), replace(SPEC, cost=capped), tmp_path / "run", SERIAL, starts=[TUNED], out=out)
+    warnings = [line for line in out.getvalue().splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "walk_cap = 1e-06" in warnings[0] and "not ranked" in warnings[0]
+    quiet = io.StringIO()  # the uncapped cost: no warning
+    run_stage(_stage(2), SPEC, tmp_path / "other", SERIAL, starts=[TUNED], out=quiet)
+    assert "warning:" not in quiet.getvalue()
