@@ -338,9 +338,19 @@ class Controls(NamedTuple):
     thigh_rate: ca.SX
 
 
+def foot_placement(com, comv, stance_x, P):
+    """SIMBICON's foot placement (Yin, Loken & van de Panne 2007), added to the swing thigh
+    references (rad, forward +): ``swing_fp_kv (v - swing_fp_v0) + swing_fp_kd d``, with ``v`` the
+    centre of mass's forward velocity (m/s) and ``d`` its distance ahead of the stance foot (m).
+    Faster, or further ahead, places the swing foot further forward.  Undelayed (the hip's own
+    delay in Geyer & Herr 2010 is 5 ms); 0 with the nominal gains."""
+    return P["swing_fp_kv"] * (comv[0] - P["swing_fp_v0"]) + P["swing_fp_kd"] * (com[0] - stance_x)
+
+
 def controls(leg: str, sm: Machines, apf: HillUnit, hf: HillUnit, hip, hip_rate, pitch, pitch_rate, pitch_d,
-             pitch_rate_d, leg_load, S, P) -> Controls:
-    """Reflexes and PD controllers of a leg (delayed signals from the shift registers)."""
+             pitch_rate_d, leg_load, S, P, placement=0.0) -> Controls:
+    """Reflexes and PD controllers of a leg (delayed signals from the shift registers);
+    ``placement`` (rad) is added to the swing thigh references (:func:`foot_placement`)."""
     fF, fV, fL = reflex.apf_feedback(delay.delayed(S[f"buf_apf_F_{leg}"], apf.force),
                                      delay.delayed(S[f"buf_apf_v_{leg}"], apf.v_ce),
                                      delay.delayed(S[f"buf_apf_l_{leg}"], apf.lce), P)
@@ -356,7 +366,7 @@ def controls(leg: str, sm: Machines, apf: HillUnit, hf: HillUnit, hip, hip_rate,
     # so that the flexor can hold a thigh angle it reaches instead of pulling towards thigh_ref1
     ref = ca.if_else(fsm.in_state(sm.knee, fsm.Knee.EARLY_STANCE), P["thigh_ref1"] - P["thigh_retract"],
                      ca.if_else(fsm.in_state(sm.knee, fsm.Knee.LATE_SWING), P["thigh_ref1"] - P["swing_late_dref"],
-                                P["thigh_ref1"]))
+                                P["thigh_ref1"])) + placement
     he_sw, hf_sw = reflex.thigh_swing(delay.delayed(S[f"buf_thigh_{leg}"], thigh),
                                       delay.delayed(S[f"buf_thigh_rate_{leg}"], thigh_rate), ref, P, pitch_d,
                                       delay.delayed(S[f"buf_hf_l_{leg}"], hf.lce))
@@ -475,8 +485,11 @@ def terms(x, p, cfg: SimConfig, e=None) -> Terms:
     pitch, pitch_rate = q[PITCH], qd[PITCH]
     pitch_d = delay.delayed(S["buf_pitch"], pitch)
     pitch_rate_d = delay.delayed(S["buf_pitch_rate"], pitch_rate)
+    com, comv = body["body_com"](q, qd, pb)
     legs = {}
     for leg in LEGS:
+        other = LEGS[1 - LEGS.index(leg)]
+        stance_x = 0.5 * (cpos[POINT_INDEX[f"heel_{other}"]] + cpos[POINT_INDEX[f"ball_{other}"]])
         ang, rate = q[LEG_Q[leg]], qd[LEG_Q[leg]]
         st = S[f"fsm_{leg}"]
         sm = Machines(*(st[i] for i in range(5)))
@@ -493,7 +506,7 @@ def terms(x, p, cfg: SimConfig, e=None) -> Terms:
         heel, ball = points[f"heel_{leg}"], points[f"ball_{leg}"]
         leg_load = ca.fmin(1.0, (heel.fy + ball.fy) / weight)
         ctl = controls(leg, sm, hill["APF"], hill["HF"], ang[0], rate[0], pitch, pitch_rate, pitch_d, pitch_rate_d,
-                       leg_load, S, P)
+                       leg_load, S, P, foot_placement(com, comv, stance_x, P))
         legs[leg] = Leg(sm, hill, clutches, t_lig, limits, leg_torques(hill, clutches, t_lig, limits, t_pd, P), ctl,
                         foot_events(heel, ball, S[f"loaded_{leg}"], thr, cfg.dt, P), t_pd)
     tau = ca.vertcat(*[t for leg in LEGS for t in legs[leg].tau])
