@@ -33,8 +33,8 @@ if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
 __all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_COT_DISTANCE", "MIN_SWING", "analysed_strides", "body_mass",
-           "body_weight", "correlations", "cost_of_transport", "energetics", "energy_balance", "gait_events",
-           "HUMAN_MEASURES", "human_measures", "json_ready",
+           "body_weight", "correlations", "cot_by_muscle", "cost_of_transport", "energetics", "energy_balance",
+           "gait_events", "HUMAN_MEASURES", "human_measures", "json_ready",
            "metabolic_by_phase", "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers", "valid_part"]
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
@@ -165,7 +165,7 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
         out["R_reference"] = reference.name
     empty = dict(distance_m=None, heel_strikes_right=0, heel_strikes_left=0, speed_m_s=None, step_length_m=None,
                  stride_time_s=None, stride_length_m=None, strides_analysed=0,
-                 cot_J_per_N_m=dict.fromkeys(MET_MODELS),
+                 cot_J_per_N_m=dict.fromkeys(MET_MODELS), cot_by_muscle=None,
                  cot_note="net muscle metabolic energy (no basal rate) / (body weight x distance)",
                  R=None, energetics=None, human=None, metabolic_by_phase=None, energy_balance=None)
     out.update(empty)
@@ -201,6 +201,7 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
     if not far:
         undefined["cot_J_per_N_m"] = f"distance {dist:.3g} m analysed, at least {MIN_COT_DISTANCE:g} m needed"
     out["cot_J_per_N_m"] = cot
+    out["cot_by_muscle"] = section("cot_by_muscle", lambda: cot_by_muscle(v, i0, i1)) if far else None
     if len(strides) >= 2:
         out["R"] = section("R", lambda: correlations(v, strides, reference))
         out["energetics"] = section("energetics", lambda: energetics(v, strides))
@@ -390,6 +391,22 @@ def human_measures(res: SimResult, strides: np.ndarray) -> dict:
         for sign in ("pos", "neg"):
             w = res.x(f"W_joint_{sign}_{j}_r")
             out[f"{j}_work_{sign}_J_per_kg"] = float(w[i1] - w[i0]) / n / mass
+    return out
+
+
+def cot_by_muscle(res: SimResult, i0: int, i1: int) -> dict[str, float]:
+    """Each muscle's share (both legs) of the Krishnaswamy net COT (J/(N m)) between samples i0
+    and i1, from its per-step accumulator; the shares add up to ``cost_of_transport(res,
+    "krishnaswamy2011", i0, i1)``."""
+    weight, dist = body_weight(res.p), float(res.x("x")[i1] - res.x("x")[i0])
+    if not (math.isfinite(dist) and dist > MIN_COT_DISTANCE):
+        raise ValueError(f"distance {dist:.3g} m analysed, at least {MIN_COT_DISTANCE:g} m needed")
+    out: dict[str, float] = {}
+    prefix = MET_MODELS["krishnaswamy2011"][1] + "_"
+    for k, name in enumerate(res.x_names):
+        if name.startswith(prefix):
+            unit = name[len(prefix):].rsplit("_", 1)[0]
+            out[unit] = out.get(unit, 0.0) + float(res.X[i1, k] - res.X[i0, k]) / (weight * dist)
     return out
 
 

@@ -16,15 +16,25 @@ NAME = "cot_models"
 TITLE = "Metabolic COT under three metabolic models (Section III-C)"
 MODELS = {"krishnaswamy2011": "Krishnaswamy 2011 (eq. 13)", "umberger2003": "Umberger 2003",
           "bhargava2004": "Bhargava 2004 / Anderson-Pandy"}
-COLUMNS = [Col(k, f"{v} [J/(N m)]", ".3f") for k, v in MODELS.items()]
+#: the Krishnaswamy COT's shares (both legs): the Hill muscles, and the six clutch units together
+SHARES = {"APF": "soleus APF", "HE": "hip extensor HE", "HF": "hip flexor HF"}
+CLUTCHES = ("AD", "AKP", "KE", "KF", "KHP", "KHA")
+COLUMNS = ([Col(k, f"{v} [J/(N m)]", ".3f") for k, v in MODELS.items()]
+           + [Col(f"kr_{k}", f"Krishnaswamy: {v}", ".3f") for k, v in SHARES.items()]
+           + [Col("kr_clutches", "Krishnaswamy: the six clutch units", ".3f")])
 
 
 def values(e) -> dict:
-    return {k: summary_value(e, "cot_J_per_N_m", k) for k in MODELS}
+    out = {k: summary_value(e, "cot_J_per_N_m", k) for k in MODELS}
+    out.update({f"kr_{k}": summary_value(e, "cot_by_muscle", k) for k in SHARES})
+    parts = [summary_value(e, "cot_by_muscle", k) for k in CLUTCHES]
+    missing = next((p for p in parts if p[0] is None), None)
+    out["kr_clutches"] = missing if missing is not None else (sum(p[0] for p in parts), None)
+    return out
 
 
 def table(study: Study):
-    human = {k: reference.human_cot_text() for k in MODELS}
+    human = {k: reference.human_cot_text() for k in MODELS}  # the shares' columns have no human value
     paper = {"krishnaswamy2011": "within 1 SD of the human COT (value not recovered)",
              "umberger2003": "'good agreement' with human (value not recovered)",
              "bhargava2004": "'good agreement' with human (Anderson & Pandy's method; value not recovered)"}

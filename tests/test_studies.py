@@ -197,6 +197,10 @@ def test_tables_equal_the_summary_of_the_same_simulation(study_run):
     c = row("cot_models")
     for m in ("krishnaswamy2011", "umberger2003", "bhargava2004"):
         assert _close(c[m], s["cot_J_per_N_m"][m]), m
+    shares = s["cot_by_muscle"]  # the muscles' shares add up to the Krishnaswamy COT
+    assert _close(sum(shares.values()), s["cot_J_per_N_m"]["krishnaswamy2011"])
+    assert _close(c["kr_clutches"], sum(shares[u] for u in ("AD", "AKP", "KE", "KF", "KHP", "KHA")))
+    assert _close(c["kr_HF"], shares["HF"]) and c["kr_HF"] > 0
     r = row("correlations")
     if s["R"] is not None:
         for k, v in s["R"].items():
