@@ -29,7 +29,15 @@ Conventions (world axes: x forward, y up, SI units):
   walker's axes, so friction and the normal force act along and normal to the slope exactly, and
   every measure (speed along the slope, hip height above it) keeps its meaning.  The HAT pitch
   the balance reflex holds (``hat_ref``) is measured from the slope's normal, not the true
-  vertical.  The recorded potential energy ignores the tilt.
+  vertical.  The recorded potential energy (``E_potential``) is the true gravity's,
+  ``m g (x_com sin a + y_com cos a)``: the tilt's share is a potential, so the energy budget
+  (:func:`neuromech.metrics.energy_balance`) closes on a slope (the fibres pay for the climb).
+
+Energy: a push's work, its force times the velocity of the HAT's centre of mass with which the
+step moves it, is accumulated every step in the state (``W_push``, beside the other non-muscle
+works, :data:`neuromech.walker.OTHER_WORKS`; 0 without a push).  The ground, profile or not,
+does not move, so its contact forces' work is the force times the contact point's velocity, as
+on flat ground (``W_contact``).
 """
 
 from __future__ import annotations

@@ -326,9 +326,11 @@ def energy_balance(res: SimResult, strides: np.ndarray) -> dict:
 
     Sources and sinks, each integrated every step in the compiled model with the forces the step
     applies: fibre work of the Hill muscles (at their actual velocities) and of yielding clutch
-    fibres, the swing ankle PD, the soft joint limits and the ground contact
-    (:data:`neuromech.walker.OTHER_WORKS`).  Stores: the body's kinetic and potential energy and
-    the elastic energy of tendons, clutch springs and the hip ligament.  Over a whole run the
+    fibres, the swing ankle PD, the soft joint limits, the ground contact (on a ground profile as
+    on flat ground) and the pushes of the environment (:data:`neuromech.walker.OTHER_WORKS`).
+    Stores: the body's kinetic and potential energy (on a slope the true gravity's, which the
+    climb raises: :mod:`neuromech.environment`) and the elastic energy of tendons, clutch springs
+    and the hip ligament.  Over a whole run the
     sources equal the change of the stores; ``residual_J`` is what they do not account for (the
     first-order integrator's error, see the README), ``residual_fraction`` it divided by the gross
     flow (the sum of the absolute works)."""

@@ -66,8 +66,9 @@ POINTS = ("heel", "ball")
 POINT_INDEX = {f"{pt}_{leg}": CONTACT_FORCES.index(f"{pt}_{leg}_x") for leg in LEGS for pt in POINTS}
 N_HILL, N_CLUTCH = len(mtu.HILL), len(mtu.CLUTCH)
 #: the non-muscle sources and sinks of mechanical energy, in the order of the ``W_other`` block
-#: of the state (:func:`other_powers`)
-OTHER_WORKS = ("ankle_pd", "joint_limits", "contact")
+#: of the state (:func:`other_powers`); ``push`` is the work of the environment's pushes on the
+#: trunk (:mod:`neuromech.environment`), 0 in the plain walker
+OTHER_WORKS = ("ankle_pd", "joint_limits", "contact", "push")
 
 
 @dataclass(frozen=True)
@@ -418,6 +419,16 @@ def leg_torques(hill: dict[str, HillUnit], clutches: dict[str, ClutchUnit], t_li
     return tuple(t)
 
 
+class Environment(NamedTuple):
+    """What the environment input ``e`` does at step n (:func:`external_forces`): the push force
+    on the HAT's centre of mass (2x1, N, world axes) with the Jacobian of that point's velocity
+    w.r.t. ``qd`` (2x9), and the slope (rad, + uphill)."""
+
+    push: ca.SX
+    push_jac: ca.SX
+    slope: ca.SX
+
+
 class Terms(NamedTuple):
     """Everything computed from the state at step n, shared by the step and the outputs."""
 
@@ -431,13 +442,16 @@ class Terms(NamedTuple):
     qdd: ca.SX
     pb: ca.SX        #: the body's parameters (the first N_BODY_PARAMS of p)
     jac: ca.SX       #: d(contact point velocities)/d(qd), the body's contact_points order
+    env: Environment | None = None  #: the environment input's push and slope (perturbable walker)
 
 
-def external_forces(x, q, qd, e, pb, cfg: SimConfig, mass, g):
+def external_forces(x, q, qd, e, pb, cfg: SimConfig, mass, g) -> tuple:
     """Generalized forces (9x1) of the environment input ``e`` at state ``x``: the pushes on
     the HAT's centre of mass, ``J_hat^T f``, and the slope's tilt of gravity,
     ``m J_com^T g (-sin a, 1 - cos a)`` (:mod:`neuromech.environment`); ``mass`` the total mass
-    (kg), ``g`` gravity (m/s^2).  ``J`` are the Jacobians of the centres of mass' velocities w.r.t. ``qd``."""
+    (kg), ``g`` gravity (m/s^2).  ``J`` are the Jacobians of the centres of mass' velocities w.r.t. ``qd``.
+    Returns the forces and the :class:`Environment` (the push's work and the slope's potential
+    energy are booked from it: :func:`other_powers`, :func:`outputs`)."""
     L = state_layout(cfg)
     body = body_functions()
     _, svel, _, _ = body["segment_kinematics"](q, qd, pb)
@@ -447,7 +461,8 @@ def external_forces(x, q, qd, e, pb, cfg: SimConfig, mass, g):
     fx, fy = environment.push_force(x[L["time"]][0], e, cfg.push_slots)
     a = environment.slope_angle(e, cfg.push_slots)
     dg = mass * g * ca.vertcat(-ca.sin(a), 1.0 - ca.cos(a))
-    return ca.mtimes(j_hat.T, ca.vertcat(fx, fy)) + ca.mtimes(j_com.T, dg)
+    f = ca.vertcat(fx, fy)
+    return ca.mtimes(j_hat.T, f) + ca.mtimes(j_com.T, dg), Environment(f, j_hat, a)
 
 
 def terms(x, p, cfg: SimConfig, e=None) -> Terms:
@@ -503,9 +518,11 @@ def terms(x, p, cfg: SimConfig, e=None) -> Terms:
     # step of backward Euler for them (D holds c + dt k), so the stiff contact cannot
     # destabilise the fixed step
     M, F = body["mass_forcing"](q, qd, tau, fext, pb)
+    env = None
     if e is not None:
-        F = F + external_forces(x, q, qd, e, pb, cfg, total_mass(P), P["g"])
-    return Terms(cfg, S, P, points, legs, pitch, pitch_rate, spd_solve(M + cfg.dt * D, F), pb, jac)
+        F_env, env = external_forces(x, q, qd, e, pb, cfg, total_mass(P), P["g"])
+        F = F + F_env
+    return Terms(cfg, S, P, points, legs, pitch, pitch_rate, spd_solve(M + cfg.dt * D, F), pb, jac, env)
 
 
 # --- power bookkeeping ------------------------------------------------------------------------
@@ -601,11 +618,14 @@ def mechanical_powers(T: Terms, q1) -> MechanicalPowers:
 
 
 def other_powers(T: Terms, qd1) -> list:
-    """Power (W) into the body of the swing ankle PD, the soft joint limits and the ground
-    contact over the step to ``qd1``, with the forces the linearly implicit step actually applies
-    (a stiffness k and damping c acting now add ``-(c + dt k) (J qd1 - J qd)``, see
-    :func:`terms`), each times the velocity ``qd1`` with which the step moves the body.  With the
-    muscles' fibre works they are the body's energy budget (``tests/test_energy_balance.py``)."""
+    """Power (W) into the body of the swing ankle PD, the soft joint limits, the ground contact
+    and the environment's push (:data:`OTHER_WORKS`) over the step to ``qd1``, with the forces
+    the linearly implicit step actually applies (a stiffness k and damping c acting now add
+    ``-(c + dt k) (J qd1 - J qd)``, see :func:`terms`; the push is the force of the step's time),
+    each times the velocity ``qd1`` with which the step moves the body (for the push, of the
+    HAT's centre of mass, ``J_hat qd1``).  With the muscles' fibre works they are the body's
+    energy budget (``tests/test_energy_balance.py``); the slope's tilt of gravity is a
+    potential, booked in ``E_potential`` (:func:`outputs`)."""
     dt, qd = T.cfg.dt, T.S["qd"]
     dqd = qd1 - qd
     pd, lim, con = 0.0, 0.0, 0.0
@@ -622,7 +642,8 @@ def other_powers(T: Terms, qd1) -> list:
         for row, f, k, cc in ((i, c.fx, c.k_x, c.c_x), (i + 1, c.fy, c.k_y, c.c_y)):
             v0, v1 = ca.mtimes(T.jac[row, :], dqd), ca.mtimes(T.jac[row, :], qd1)
             con = con + (f - (cc + dt * k) * v0) * v1
-    return [pd, lim, con]
+    push = 0.0 if T.env is None else ca.dot(T.env.push, ca.mtimes(T.env.push_jac, qd1))
+    return [pd, lim, con, push]
 
 
 # --- the step and the outputs ------------------------------------------------------------------
@@ -724,6 +745,11 @@ def outputs(T: Terms):
     q, qd = T.S["q"], T.S["qd"]
     ke, pe = body["energy"](q, qd, pb)
     com, comv = body["body_com"](q, qd, pb)
+    if T.env is not None:
+        # on a slope the walker's axes are tilted by a: the potential energy of the true gravity is
+        # m g (x sin a + y cos a) of the centre of mass, the body's m g y plus the tilt's share
+        a = T.env.slope
+        pe = pe + total_mass(P) * P["g"] * (com[0] * ca.sin(a) + com[1] * (ca.cos(a) - 1.0))
     el = 0.0
     y = []
     for leg in LEGS:

@@ -91,3 +91,98 @@ def test_the_peak_vertical_grf_is_every_steps_not_only_the_records():
         per_stride_coarse.append(fy_coarse[(coarse.t > a - 0.01) & (coarse.t < b - 0.05)].max() / weight)
     assert peak == pytest.approx(float(np.median(per_stride_fine)), rel=1e-6)
     assert peak > float(np.median(per_stride_coarse))
+
+
+# --- the environment's work (issue 18): a push's work and a slope's potential energy -----------
+
+
+def _optimum(name="WBDS05"):
+    from neuromech.inputs import load_params, load_participant
+
+    return load_params(f"results/{name}/optimum.json", load_participant(name))
+
+
+def _hat_com(res, i):
+    """The HAT's centre of mass (m) at sample ``i``."""
+    from eom.body import load_body
+    from eom.params import N_BODY_PARAMS
+    from neuromech.walker import state_layout
+
+    L = state_layout(res.cfg)
+    pos, _, _, _ = load_body()["segment_kinematics"](res.X[i, L["q"]], res.X[i, L["qd"]], res.p[:N_BODY_PARAMS])
+    return np.array(pos).ravel()[:2]
+
+
+def _residual(res):
+    """Sources minus stores (J) at every sample since the start: the budget's running residual."""
+    from neuromech.walker import OTHER_WORKS
+
+    prefixes = ("W_ce_pos_", "W_ce_neg_", "W_clutch_fibre_", *(f"W_{k}" for k in OTHER_WORKS))
+    w = res.X[:, [k for k, n in enumerate(res.x_names) if n.startswith(prefixes)]].sum(axis=1)
+    return w - (res.y("E_kinetic") + res.y("E_potential") + res.y("E_elastic"))
+
+
+def test_the_plain_walker_books_no_push_work(nominal_walk):
+    assert np.all(nominal_walk.x("W_push") == 0.0)
+
+
+def test_a_push_books_its_work_and_the_budget_of_the_pushed_walk_closes():
+    """A 20 N s push (100 N for 0.2 s) on the trunk of a walking optimum: ``W_push`` is the force
+    times the HAT's displacement while it acts, the budget of the push's 0.2 s moves by less than
+    1 % of that work more than the unpushed walk's, and the whole pushed walk closes within 1 %
+    of its flows.  Without the push's work it would move by the whole work."""
+    from neuromech.environment import Perturbations, Push
+    from neuromech.runner import simulate
+
+    p = _optimum()
+    push = Push(5.0, 0.2, 100.0)
+    pushed = simulate(p, 20.0, perturbations=push)
+    plain = simulate(p, 20.0, perturbations=Perturbations())  # the same walker, unpushed
+    assert pushed.completed and plain.completed
+    i0, i1 = (int(np.searchsorted(pushed.t, t - 1e-9)) for t in (push.at, push.at + push.duration))
+    w = pushed.x("W_push")
+    assert w[i0] == 0.0 and np.all(w[i1:] == w[i1])  # only while it acts
+    expected = push.fx * (_hat_com(pushed, i1)[0] - _hat_com(pushed, i0)[0])
+    assert w[i1] == pytest.approx(expected, rel=0.01)
+    r_pushed, r_plain = _residual(pushed), _residual(plain)
+    assert abs((r_pushed[i1] - r_pushed[i0]) - (r_plain[i1] - r_plain[i0])) < 0.01 * abs(w[i1])
+    eb = _balance(pushed)
+    assert eb["works_J_per_stride"]["push"] > 0
+    assert abs(eb["residual_fraction"]) < 0.01, eb
+
+
+def test_a_push_in_flight_is_the_bodys_whole_energy_change():
+    """In flight only gravity and a push act: the kinetic and potential energy change by the
+    push's work more than in the free flight (to the integrator's error)."""
+    from neuromech.environment import Perturbations, Push
+    from neuromech.params import nominal_params
+    from neuromech.runner import initial_state, simulate
+    from neuromech.walker import SimConfig
+
+    p, cfg = nominal_params(), SimConfig(push_slots=4, ground_knots=16)
+    x0 = initial_state(p, cfg)
+    x0[1] += 0.5
+    free = simulate(p, 0.15, cfg, x0=x0, perturbations=Perturbations())
+    pushed = simulate(p, 0.15, cfg, x0=x0, perturbations=Push(0.02, 0.1, 100.0, 60.0))
+    gain = (_residual(pushed)[-1] - _residual(pushed)[0]) - (_residual(free)[-1] - _residual(free)[0])
+    assert pushed.x("W_push")[-1] > 5.0
+    assert abs(gain) < 0.01 * pushed.x("W_push")[-1]
+
+
+@pytest.mark.parametrize("slope", [2.0, -2.0])
+def test_the_budget_closes_on_a_2_degree_slope(slope):
+    """Walking 20 s up or down 2 degrees (tilted gravity): the potential energy is the true
+    gravity's, so per stride the stores change by about m g sin(a) x the stride length (the
+    fibres pay for the climb, or absorb the descent) and the budget closes within 1 %."""
+    from neuromech.environment import Perturbations
+    from neuromech.runner import simulate
+
+    p = _optimum()
+    res = simulate(p, 20.0, perturbations=Perturbations(slope_deg=slope))
+    assert res.completed, res
+    eb = _balance(res)
+    assert abs(eb["residual_fraction"]) < 0.01, eb
+    strides = metrics.analysed_strides(metrics.gait_events(res)["r"].heel_strike)
+    x0, x1 = np.interp([strides[0], strides[-1]], res.t, res.x("x"))
+    climb = metrics.body_weight(p) * np.sin(np.radians(slope)) * (x1 - x0) / (len(strides) - 1)
+    assert eb["stored_change_J_per_stride"] == pytest.approx(climb, rel=0.05)

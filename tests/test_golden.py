@@ -36,3 +36,12 @@ def test_nominal_walker_follows_the_golden_trajectory(golden):
     np.testing.assert_array_equal(run["t"], golden["t"])
     _close(run["X"], golden["X"], "state")
     _close(run["Y"], golden["Y"], "outputs")
+
+
+def test_golden_columns_are_todays_state_and_outputs(golden):
+    """The file names its columns: a changed layout fails here by name, not as a shape mismatch."""
+    from _golden import names
+
+    now = names()
+    assert list(golden["x_names"]) == list(now["x_names"])
+    assert list(golden["y_names"]) == list(now["y_names"])
