@@ -17,9 +17,7 @@ README = ROOT / "README.md"
 QUICK = {"neuromech.simulate": ["--duration", "2"], "neuromech.opensim_export": ["--duration", "1"],
          "neuromech.animate": ["--duration", "1", "--fps", "5"],
          "studies.run_all": ["--duration", "2", "--participants", "WBDS01"],
-         "studies.perturbations": ["--duration", "6", "--participants", "WBDS01", "--phases", "25", "--push-forces",
-                                   "100", "--steps", "2", "--placements", "0", "--slopes", "2", "--noise-n", "1",
-                                   "--settle", "1"]}
+         "studies.perturbations": ["--quick", "--participants", "WBDS01"]}
 #: example scripts: their quick extra arguments (after OUT)
 EXAMPLE_ARGS = {"own_participant.py": ["1"], "own_reference.py": ["3"], "c_export.py": ["0.5"],
                 "opensim_in_one_script.py": ["0.5"], "fit_walker.py": ["4"], "one_walk.py": ["3"],
