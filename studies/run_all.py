@@ -1,6 +1,7 @@
 """Every table and figure of the study from the committed results, in one command.
 
     python -m studies.run_all --results results --out OUT [--duration 20] [--participants WBDS01,...]
+        [--perturbations [quick]]
 
 Reads ``<results>/<participant>/{optimum.json, front.csv, archive.csv, run.json}`` of each
 participant (default: the nine WBDS participants), re-simulates each optimum once for
@@ -17,6 +18,9 @@ participant (default: the nine WBDS participants), re-simulates each optimum onc
 ``soleus``             soleus feedback contributions
 ``correlations``       R of angles, torques, GRF
 ``fig3`` ... ``fig6``  PNG figures (fig4-6 for the representative and every walking participant)
+``perturbations``      only with ``--perturbations``: survival of pushes, steps, slopes, noise
+                       (:mod:`studies.perturbations`, the issue's grid, ~2 min for nine
+                       walkers; ``--perturbations quick``: one condition of each kind)
 =====================  ====================================================================
 
 and ``README.md``, an index of every file with the headline numbers.  One progress line per
@@ -39,6 +43,8 @@ from studies.common import Col, Study, Table, parse, parser, study_from_args
 
 ITEMS = ("table1", "table2", "table3", "table4", "efficiency", "cot_models", "soleus", "correlations",
          "fig3", "fig4", "fig5", "fig6")
+#: items run only when asked for (``--perturbations``, or by name in ``--only``): they take minutes
+OPTIONAL_ITEMS = ("perturbations",)
 
 
 def status_table(study: Study) -> Table:
@@ -130,13 +136,20 @@ def main(argv=None) -> int:
     ap = parser("python -m studies.run_all", "Every table and figure of the study from the committed results.")
     ap.add_argument("--only", default=None, help=f"comma-separated items (default all: {','.join(ITEMS)})")
     ap.add_argument("--strict", action="store_true", help="exit status 1 unless every participant walks")
+    ap.add_argument("--perturbations", nargs="?", const="full", default=None, choices=("full", "quick"),
+                    help="also run the perturbation study (studies.perturbations; off by default, it takes ~2 min "
+                         "for nine walkers): 'full' (the default when given) the issue's grid, 'quick' one condition "
+                         "of each kind")
     args = parse(ap, argv)
     if isinstance(args, int):
         return args
     items = ITEMS if args.only is None else tuple(s.strip() for s in args.only.split(",") if s.strip())
-    bad = [i for i in items if i not in ITEMS]
+    if args.perturbations and "perturbations" not in items:
+        items = (*items, "perturbations")
+    bad = [i for i in items if i not in ITEMS + OPTIONAL_ITEMS]
     if bad or not items:
-        print(f"{ap.prog}: error: --only: unknown item(s) {bad}; allowed: {', '.join(ITEMS)}", file=sys.stderr)
+        print(f"{ap.prog}: error: --only: unknown item(s) {bad}; allowed: {', '.join(ITEMS + OPTIONAL_ITEMS)}",
+              file=sys.stderr)
         return 2
     try:
         study = study_from_args(args, log=print)
@@ -159,7 +172,10 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         try:
             mod = importlib.import_module(f"studies.{item}")
-            paths = mod.build(study, out)
+            if item == "perturbations":
+                paths = mod.build(study, out, mod.QUICK if args.perturbations == "quick" else mod.Grid())
+            else:
+                paths = mod.build(study, out)
         except Exception as exc:  # noqa: BLE001 -- one broken item must not stop the others
             failed[item] = f"{type(exc).__name__}: {exc}"
             print(f"[{k:2d}/{n}] {item:13s} {time.perf_counter() - t0:6.1f} s  FAILED: {failed[item]}")

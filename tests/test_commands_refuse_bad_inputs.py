@@ -122,6 +122,10 @@ CASES = [
     ("studies.run_all", ["--participants", "WBDS99"], "--participants"),
     ("studies.run_all", ["--only", "nope"], "--only"),
     ("studies.run_all", ["--duration", "nan"], "--duration"),
+    ("studies.run_all", ["--perturbations", "some"], "--perturbations"),
+    ("studies.perturbations", ["--pushes", "100"], "--pushes"),
+    ("studies.perturbations", ["--bumps", "2:0"], "--bumps"),
+    ("studies.perturbations", ["--speeds", "nan"], "--speeds"),
     ("studies.table1", ["--out", "afile.txt"], "--out"),
     ("eom.__main__", ["--backend", "x"], "--backend"),
 ]

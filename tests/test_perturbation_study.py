@@ -104,3 +104,18 @@ def test_quick_is_one_condition_of_each_kind(quick):
     n = (len(g.pushes) * len(g.phases) + (len(g.steps_cm) + len(g.bumps)) * len(g.placements) + len(g.speeds)
          + len(g.slopes_deg) + g.noise_n)
     assert n == (7 if quick else 77)
+
+
+def test_run_all_runs_the_study_only_when_asked(tmp_path, capsys):
+    from studies import run_all
+
+    base = ["--results", "results", "--participants", "WBDS01", "--duration", "6", "--only", "table2"]
+    assert run_all.main([*base, "--out", str(tmp_path / "plain")]) == 0
+    assert not list((tmp_path / "plain").glob("perturbations_*"))
+    out = tmp_path / "with"
+    assert run_all.main([*base, "--out", str(out), "--perturbations", "quick"]) == 0
+    stdout = capsys.readouterr().out
+    assert "[ 3/3] perturbations" in stdout and "FAILED" not in stdout
+    runs = list(csv.DictReader((out / "perturbations_runs.csv").open()))
+    assert len(runs) == 7
+    assert "perturbations_summary.md" in (out / "README.md").read_text()
