@@ -10,7 +10,7 @@ Coordinates ``q`` (all angles in rad, lengths in m), in this order (:data:`COORD
  6-8  ``hip_l``, ``knee_l``, ``ankle_l``  left-leg joint angles
 ====  ============  ==========================================================================
 
-Joint angles follow the convention of the human data in ``shared/data``: hip flexion +,
+Joint angles follow the convention of the shipped human data (``neuromech/data``): hip flexion +,
 knee flexion +, ankle dorsiflexion +.  **Zero pose**: trunk vertical, both legs straight
 and vertical below the hip, feet at right angles to the shanks (soles horizontal).
 

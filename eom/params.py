@@ -3,7 +3,8 @@
 The parameter vector ``p`` passed to every compiled body function is ordered as
 :data:`BODY_PARAMS`.  Both legs share one set of segment parameters (the model is
 left/right symmetric).  Nominal values are those of Geyer & Herr's 80 kg model
-(H. Geyer, ``nms_model_MechInit.m``, 2006; see ``shared/reference/paper-numbers.md`` §2.1);
+(H. Geyer, ``nms_model_MechInit.m``, 2006, the parameter script of the Simulink model behind
+Geyer & Herr 2010; full references under "Sources" in ``docs/parameters.md``);
 participant-specific values come from :mod:`eom.participant`.
 
 Frames: world x forward (walking direction), y up.  Segment frames are described in
@@ -32,7 +33,7 @@ class ParamSpec:
     optimised: bool = False  #: one of Endo & Herr's 28 optimisation parameters (Section II-E)
 
 
-_GEYER = "Geyer 2006 nms_model_MechInit.m (paper-numbers.md §2.1)"
+_GEYER = "Geyer 2006 nms_model_MechInit.m (the G&H 2010 model's segments)"
 
 BODY_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("g", "m/s^2", "gravitational acceleration (acts along -y)", 9.81, 1.0, 30.0,

@@ -8,8 +8,8 @@ gives ``casadi.if_else``/``fmax``/``sign``, otherwise NumPy's ``where``/``maximu
 Python ``if`` is only used on non-numeric configuration (``None`` joint limits).
 
 Sources: H. Geyer, ``nms_model_MechInit.m`` (5 Oct 2006, public in ``icoderaven/bio-opt``,
-``hmodel/``), summarised in ``shared/reference/paper-numbers.md`` §2.6 (ground) and §2.7
-(joint soft limits).
+``hmodel/``; its "Y-Axis Ground Force" / "X-Axis Stiction Force" blocks in ``nms_model.mdl``),
+the model of Geyer & Herr (2010) IEEE TNSRE 18(3):263-273: ground contact and joint soft limits.
 
 Ground contact, one point (heel or ball), world axes (x forward, y up, ground at y = 0)
 ---------------------------------------------------------------------------------------

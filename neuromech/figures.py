@@ -49,7 +49,7 @@ REFERENCE = {
     "grf_y": ("winter1991", "grf_vertical_bw"),
 }
 #: commonly quoted human net COT of level walking near 1.25-1.3 m/s, J/(N m): about
-#: 2.0-2.3 J/(kg m), marked unverified in shared/reference/paper-numbers.md §5
+#: 2.0-2.3 J/(kg m); recalled, not verified against a source (as :data:`optim.results.HUMAN_NET_COT`)
 HUMAN_COT_BAND = (0.20, 0.24)
 MODEL_COLOUR, HUMAN_COLOUR = "tab:blue", "0.45"
 

@@ -7,8 +7,8 @@ computed once, from the accumulators the compiled step integrates every step, in
 :mod:`neuromech.metrics` (``summarize``, ``energetics``).  Signal conventions (time, units,
 strides, integrals): :mod:`neuromech.gait`.
 
-Where the paper's equation bodies were lost in the text extraction (all of eqs. 13-21; see
-``shared/reference/paper-numbers.md`` §1.2-1.3), the docstrings say "our reconstruction" and
+Where the paper's equation bodies were lost in the text extraction (all of eqs. 13-21 in the
+copy of Endo & Herr 2014 available to us), the docstrings say "our reconstruction" and
 give the form implemented here.
 """
 

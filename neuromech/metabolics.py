@@ -14,9 +14,16 @@ Per-muscle rates exclude the whole-body basal rate; add :func:`basal_power` once
 Fibre-type fractions and other per-muscle constants belong to the parameter tables;
 :data:`DEFAULT_SLOW_TWITCH_FRACTION` only collects literature values for them.
 
-Sources: shared/reference/paper-numbers.md §3.1-3.4; OpenSim ``Umberger2010MuscleMetabolicsProbe.cpp``
-and ``Bhargava2004Metabolics.cpp`` (opensim-org/opensim-core); A. Falisse's
-``getMetabolicEnergySmooth2003all.m`` / ``...2004all.m`` (antoinefalisse/3dpredictsim) [C].
+Sources: Krishnaswamy P, Brown EN, Herr HM (2011) Human leg model predicts ankle muscle-tendon
+morphology, state, roles and energetics in walking, PLoS Comput Biol 7(3):e1001107 (its formula
+as implemented in public MATLAB code); Umberger BR, Gerritsen KGM, Martin PE (2003) A model of
+human muscle energy expenditure, Comput Methods Biomech Biomed Engin 6(2):99-111, and Umberger BR
+(2010) Stance and swing phase costs in human walking, J R Soc Interface 7(50):1329-1340;
+Bhargava LJ, Pandy MG, Anderson FC (2004) A phenomenological model for estimating metabolic
+energy consumption in muscle contraction, J Biomech 37(1):81-88; as implemented in OpenSim's
+``Umberger2010MuscleMetabolicsProbe.cpp`` and ``Bhargava2004Metabolics.cpp``
+(opensim-org/opensim-core) and A. Falisse's ``getMetabolicEnergySmooth2003all.m`` /
+``...2004all.m`` (antoinefalisse/3dpredictsim).
 """
 
 from __future__ import annotations
@@ -86,7 +93,7 @@ def krishnaswamy_phi(v_short: Scalar) -> Scalar:
     Shortening (v >= 0): ``0.23 - 0.16 exp(-8 v)``, saturating at 0.23.
     Lengthening (v < 0): ``0.01 - 0.11 v + 0.06 exp(23 v)`` (cheaper than isometric for
     -0.54 < v < 0, minimum ~0.027 near v = -0.11).  phi(0) = 0.07 on both branches; the slopes
-    at 0 are 1.28 and 1.27 (paper-numbers.md §3.1 [C]).
+    at 0 are 1.28 and 1.27 (Krishnaswamy et al. 2011, as implemented in public MATLAB code).
     """
     vp = ca.fmax(v_short, 0.0)
     vn = ca.fmin(v_short, 0.0)
@@ -124,7 +131,7 @@ def umberger2003_rates(excitation: Scalar, act: Scalar, l_norm: Scalar, v_ce_nor
                        f_ce_active: Scalar, f_iso: Scalar, muscle_mass: Scalar, fast_twitch_fraction: Scalar,
                        v_max_norm: Scalar, include_negative_work: bool = True, *, l_opt: Scalar,
                        lengthening_factor: Scalar = 4.0, aerobic_factor: Scalar = 1.5) -> UmbergerRates:
-    """Umberger, Gerritsen & Martin 2003 metabolic rates of one muscle (paper-numbers.md §3.2).
+    """Umberger, Gerritsen & Martin 2003 metabolic rates of one muscle (module docstring: sources).
 
     Arguments: ``excitation`` u and ``act`` a [0..1]; ``l_norm`` = l_CE/l_opt;
     ``v_ce_norm_lopt_per_s`` = v_CE/l_opt [l_opt/s], **positive for lengthening** (Umberger's
@@ -210,7 +217,7 @@ def bhargava2004_rates(excitation: Scalar, act: Scalar, l_norm: Scalar, v_ce: Sc
                        f_iso: Scalar, muscle_mass: Scalar, slow_twitch_fraction: Scalar = 0.5,
                        shortening: str = "simple", *, f_passive: Scalar = 0.0, f_max: Scalar | None = None,
                        include_negative_work: bool = True) -> BhargavaRates:
-    """Anderson-Pandy (Bhargava-style) metabolic rates of one muscle [W] (paper-numbers.md §3.3-3.4).
+    """Anderson-Pandy (Bhargava-style) metabolic rates of one muscle [W] (module docstring: sources).
 
     Bhargava et al. 2004 activation and maintenance heat as implemented by OpenSim
     (``Bhargava2004Metabolics``), with Anderson & Pandy's (1999) choices: activation decay

@@ -12,7 +12,8 @@ Units and signs (used throughout):
   ``v_norm = v_ce / (v_max * l_opt)`` with ``v_max`` in l_opt/s (Geyer's convention);
 * forces in N, tension positive; ``f_*`` names without a capital are in units of ``f_max``.
 
-Curves (paper-numbers.md §2.4, read from Geyer's ``nms_model.mdl`` [C]):
+Curves (read from the blocks of Geyer's Simulink model ``nms_model.mdl``, 2006, public in
+``icoderaven/bio-opt``, ``hmodel/``: the model of Geyer & Herr 2010):
 
 * active force-length ``f_L = exp(ln(c) |(l_norm - 1)/w|^3)``;
 * force-velocity, Hill (shortening) and Aubert (lengthening) branches;
@@ -48,10 +49,10 @@ Scalar = float | ca.SX | ca.MX | ca.DM
 #: produces an activation below it and the floor only guards against a zero denominator.
 ACTIVATION_FLOOR = STIM_MIN
 #: Shape constants of the curves, the defaults below: the parameter table's nominal values
-#: (Geyer's, ``nms_model_MechInit.m``; paper-numbers.md §2.2).
+#: (Geyer's, ``nms_model_MechInit.m``, 2006; the model of Geyer & Herr 2010).
 W, C, K, N, TAU_ACT = (nominal(n) for n in ("muscle_w", "muscle_c", "muscle_K", "muscle_N", "tau_act"))
 #: Slope d(v_norm)/d(f_V) of Geyer's shallow linear continuation of the inverse force-velocity
-#: curve above ``f_V = N`` (paper-numbers.md §2.4; the same 0.01 is in the Song & Geyer
+#: curve above ``f_V = N`` (``nms_model.mdl``; the same 0.01 is in the Song & Geyer
 #: Python port): loads above N times the isometric force lengthen the fibre only slowly.
 FV_OVERSHOOT_SLOPE = 0.01
 #: Range to which :func:`fibre_length_step` clamps ``l_ce / l_opt`` (keeps lengths positive;
@@ -66,7 +67,7 @@ class HillParams:
     Fields may be floats or CasADi symbols (e.g. optimised f_max and l_opt of the soleus).
     Defaults of the shape constants are the parameter table's nominal values (``muscle_w``,
     ``muscle_c``, ``muscle_K``, ``muscle_N``, ``tau_act``: Geyer's, ``nms_model_MechInit.m``,
-    2006; the same values as Geyer & Herr 2010; paper-numbers.md §2.2) [C].
+    2006; the same values as Geyer & Herr 2010).
     """
 
     f_max: Scalar  #: maximum isometric force [N]
@@ -91,8 +92,9 @@ _CURVE_FIELDS = ("f_max", "l_opt", "v_max", "l_slack", "k_se", "w", "c", "K", "N
 
 def tendon_stiffness_from_strain(f_max: Scalar, l_slack: Scalar, strain: Scalar = 0.04) -> Scalar:
     """Linear tendon stiffness [N/m] that carries ``f_max`` at ``strain`` (default: Geyer's
-    reference strain 0.04, at which his quadratic tendon carries f_max; §2.2).  A helper for
-    choosing ``k_se``; Endo & Herr's stiffness values are not known (paper-numbers.md §1.3)."""
+    reference strain 0.04, at which his quadratic tendon carries f_max).  A helper for
+    choosing ``k_se``; Endo & Herr's stiffness values are not known (their numbers were lost
+    from the copy of the paper available to us)."""
     return f_max / (strain * l_slack)
 
 

@@ -11,10 +11,11 @@ gains and their force and length thresholds, the stance HAT PD gains, the swing 
 gains and the swing ankle PD gain.  Bounds follow the paper's rules where it states them
 (stiffnesses and APF F_max/l_opt 0.1-5x nominal, gains 0-5, F_thr 0-5 F_max, l_thr 0-2 l_opt).
 
-Sources: "G&H" = Geyer & Herr 2010 values from H. Geyer's 2006 model scripts
-(``shared/reference/paper-numbers.md`` §2); "est." = our estimate with the paper's method
-(joint-moment change / joint-angle change while the unit is active, Winter 1991 data for an
-80 kg walker, divided by the squared moment arm; see ``docs`` in :data:`STIFFNESS_ESTIMATES`);
+Sources (author, year and title in :data:`SOURCES`, printed below the table in
+``docs/parameters.md``): "G&H" = Geyer & Herr 2010 values from H. Geyer's 2006 model scripts;
+"est." = our estimate with the paper's method (joint-moment change / joint-angle change while
+the unit is active, Winter 1991 data for an 80 kg walker, divided by the squared moment arm;
+see ``docs`` in :data:`STIFFNESS_ESTIMATES`);
 "[M]" = literature value recalled from memory, not verified against the source; "assumed" =
 no source, our choice.
 """
@@ -29,12 +30,12 @@ import numpy as np
 from eom.params import BODY_PARAMS, ParamSpec
 
 DEG = math.pi / 180.0
-#: Minimum stimulation of the Hill muscles (Geyer's pre-stimulation, 0.01; paper-numbers.md §2.2,
-#: §2.5): the lower bound of ``prestim``, the floor of :func:`neuromech.muscle.activation_step`
+#: Minimum stimulation of the Hill muscles (Geyer's pre-stimulation, 0.01, in ``nms_model_MechInit.m``
+#: and ``nms_model.mdl``): the lower bound of ``prestim``, the floor of :func:`neuromech.muscle.activation_step`
 #: and the activation floor of the fibre-velocity rule (:data:`neuromech.muscle.ACTIVATION_FLOOR`).
 #: A ``prestim`` below it would be overridden by those floors, so the table does not allow one.
 STIM_MIN = 0.01
-_GH = "G&H (paper-numbers.md §2.2-2.8)"
+_GH = "G&H 2010 (Geyer's 2006 model scripts)"
 _EH = "Endo & Herr 2014 Section II-E bounds rule"
 
 
@@ -170,19 +171,21 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        _GH + " theta_ref; bounds: 6 deg back to 23 deg forward lean covers human walking trunk pitch", True),
     _p("hip_S0", "-", "hip muscle base stimulation in stance", 0.05, 0.0, 0.5, _GH + " S0 (stance hip PD)"),
     _p("hip_S0_swing", "-", "hip muscle base stimulation in swing", 0.05, STIM_MIN, 0.5,
-       "G&H's swing hip laws use S0 = 0.01 (paper-numbers.md §2.8); nominal 0.05 (= hip_S0) keeps the walkers "
+       "G&H's swing hip laws use S0 = 0.01 (Geyer's 2006 model scripts); nominal 0.05 (= hip_S0) keeps the walkers "
        "found before issue 15, which used the stance base in swing too"),
     _p("swing_hf_GL", "-", "swing hip flexor length feedback gain (on l_ce/l_opt - swing_hf_loff)", 0.0, 0.0, 5.0,
-       "G&H G_HFL = 0.35-0.5 (paper-numbers.md §2.8); nominal 0 (off) keeps the walkers found before issue 15; "
+       "G&H G_HFL = 0.35-0.5 (Geyer's 2006 scripts 0.5, SCONE's ControllerGH2010 0.35); nominal 0 (off) keeps "
+       "the walkers found before issue 15; "
        "bounds ours (the paper's gain rule 0-5)"),
     _p("swing_hf_loff", "l_opt", "swing hip flexor length feedback offset", 0.65, 0.3, 1.5,
-       "G&H l_off,HFL = 0.60-0.65 (paper-numbers.md §2.8)"),
+       "G&H l_off,HFL = 0.60-0.65 (Geyer's 2006 scripts 0.65, SCONE's ControllerGH2010 0.60)"),
     _p("swing_hf_back", "-", "factor on the swing hip flexor's thigh-PD drive while the thigh swings back", 1.0, 0.0,
        1.0, "ours (issue 15): Endo & Herr's thigh PD keeps pulling the thigh towards a reference it passed or cannot "
        "reach while it swings back in late swing, against the retraction; 0 lets it swing back (as Geyer & Herr's "
        "hip flexor, whose length feedback fades as the leg extends); nominal 1 keeps the walkers found before"),
     _p("swing_lean_k", "1/rad", "lean term on the swing hip flexor: + k (pitch - hat_ref)", 0.0, -5.0, 5.0,
-       "G&H k_lean = 1.15 rad^-1 (paper-numbers.md §2.8, '2 %/deg'); nominal 0 (off) keeps the walkers found "
+       "G&H k_lean = 1.15 rad^-1 (SCONE's ControllerGH2010; Geyer's 2006 scripts: '2 %/deg'); nominal 0 (off) "
+       "keeps the walkers found "
        "before issue 15; bounds ours"),
     # --- control: hip, swing (thigh PD, two references switched at max knee extension) -----
     _p("thigh_Kp", "1/rad", "swing thigh angle P gain", 2.0, 0.0, 5.0, "assumed; " + _EH, True),
@@ -370,6 +373,29 @@ def optimised_bounds() -> tuple[np.ndarray, np.ndarray]:
     return np.array([s.lower for s in specs]), np.array([s.upper for s in specs])
 
 
+#: The published sources the table's source column names (author, year, title; code by repository and file).
+SOURCES: tuple[tuple[str, str], ...] = (
+    ("Endo & Herr 2014", "Endo K, Herr H (2014) A model of muscle-tendon function in human walking at self-selected "
+                         "speed. IEEE Trans Neural Syst Rehabil Eng 22(2):352-362, doi:10.1109/TNSRE.2013.2291903"),
+    ("G&H 2010", "Geyer H, Herr H (2010) A muscle-reflex model that encodes principles of legged mechanics produces "
+                 "human walking dynamics and muscle activities. IEEE Trans Neural Syst Rehabil Eng 18(3):263-273, "
+                 "doi:10.1109/TNSRE.2010.2047592"),
+    ("Geyer's 2006 model scripts", "H. Geyer, nms_model_MechInit.m and nms_model_ControlInit.m (headers 'H.Geyer, "
+                                   "5 October 2006') and the Simulink model nms_model.mdl they parametrise, the model "
+                                   "of G&H 2010; public copy in the GitHub repository icoderaven/bio-opt, folder "
+                                   "hmodel/. The G&H values of this table are read from these files (the paper's own "
+                                   "tables were not available to us)"),
+    ("SCONE's ControllerGH2010", "T. Geijtenbeek, SCONE, scenarios/Tutorials/data/ControllerGH2010.scone (GitHub "
+                                 "repository opensim-org/SCONE): the G&H 2010 reflex controller, its values labelled "
+                                 "with the paper's symbols"),
+    ("Winter 1991", "Winter DA (1991) The Biomechanics and Motor Control of Human Gait: Normal, Elderly and "
+                    "Pathological, 2nd ed. University of Waterloo Press (the normal-cadence ensemble shipped in "
+                    "neuromech/data/winter1991_normal_cadence, see its README)"),
+    ("Riener & Edrich 1999", "Riener R, Edrich T (1999) Identification of passive elastic joint moments in the lower "
+                             "extremities. J Biomech 32(5):539-544"),
+)
+
+
 def markdown_table() -> str:
     """The parameter table as Markdown (``docs/parameters.md`` is generated from it)."""
     rows = ["| # | name | unit | nominal | lower | upper | optimised | description | source |",
@@ -379,7 +405,10 @@ def markdown_table() -> str:
                     f"{'yes' if s.optimised else ''} | {s.description} | {s.source.replace('|', '/')} |")
     return ("# Walker parameters\n\nGenerated by `python -m neuromech.params > docs/parameters.md` from "
             "`neuromech/params.py` (the one place they are defined).\nThe 28 parameters marked *optimised* are "
-            "Endo & Herr's optimisation parameters (Section II-E).\n\n" + "\n".join(rows) + "\n")
+            "Endo & Herr's optimisation parameters (Section II-E).\n\n" + "\n".join(rows) + "\n\n## Sources\n\n"
+            + "\n".join(f"- **{k}**: {v}." for k, v in SOURCES)
+            + "\n- **est.**, **[M]**, **assumed**, **ours**: see the docstring of `neuromech/params.py` "
+              "(our estimate; recalled from memory, not verified; no source; our choice).\n")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,7 +1,7 @@
 """Human reference gait data shipped with :mod:`neuromech` (mean and SD over the gait cycle).
 
-Data sets (package data in ``neuromech/data/``, copies of ``shared/data/`` with unchanged
-values; licences and attribution in each folder's README):
+Data sets (package data in ``neuromech/data/``, converted from the published files named in each
+folder's README, values unchanged; licences and attribution there too):
 
 ``"winter1991_normal_cadence"`` (alias ``"winter1991"``, ``"winter"``)
     Winter (1991) natural-cadence ensemble, right leg, 0-98 % in 2 % steps (50 points; the

@@ -75,7 +75,7 @@ class SimConfig:
     """Compile-time settings of the walker (they change the generated code's structure).
 
     ``delay_ankle``/``delay_hip``: feedback delays (s), Geyer & Herr 2010 (20 ms ankle, 5 ms
-    hip; paper-numbers.md §2.8); they must be multiples of ``dt``.
+    hip; Geyer's 2006 model scripts); they must be multiples of ``dt``.
     """
 
     dt: float = 5e-4

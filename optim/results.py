@@ -6,10 +6,11 @@ within one SD of the human net COT near 1.25 m/s; of those, the one with the hig
 
 The human value: the paper takes it from Herr & Grabowski (2012) [9] ("total 0.35 J/Nm minus
 basal"), but the number and its SD were lost from our copy of the paper and were not found in
-the source (``shared/reference/paper-numbers.md`` §5: "The non-amputee net COT at 1.25 m/s (value
-and SD) was not found").  :data:`HUMAN_NET_COT` therefore uses the commonly quoted human net COT
-at about 1.25-1.3 m/s, 0.20-0.24 J/(N m) (paper-numbers.md §5, marked there as recalled and
-unverified): mean 0.22 J/(N m), SD 0.02 J/(N m) (half that range) -- an assumption, recorded
+the source (Herr HM, Grabowski AM (2012) Bionic ankle-foot prosthesis normalizes walking gait for
+persons with leg amputation, Proc R Soc B 279:457-464: only its first page was available to us,
+without the non-amputee net COT at 1.25 m/s).  :data:`HUMAN_NET_COT` therefore uses the commonly
+quoted human net COT at about 1.25-1.3 m/s, 0.20-0.24 J/(N m) (recalled, not verified against a
+source): mean 0.22 J/(N m), SD 0.02 J/(N m) (half that range) -- an assumption, recorded
 in every ``run.json``; pass ``human=(mean, sd, source)`` to use another value.
 
 :func:`write_results` writes into a results folder (e.g. ``results/WBDS01/``):
@@ -45,8 +46,8 @@ from optim.store import Store
 
 HUMAN_NET_COT: tuple[float, float, str] = (
     0.22, 0.02,
-    "assumed: commonly quoted human net COT 0.20-0.24 J/(N m) near 1.25-1.3 m/s (shared/reference/"
-    "paper-numbers.md §5, unverified); mean = mid-range, SD = half the range. The paper's value "
+    "assumed: commonly quoted human net COT 0.20-0.24 J/(N m) near 1.25-1.3 m/s (recalled, not verified "
+    "against a source); mean = mid-range, SD = half the range. The paper's value "
     "(Herr & Grabowski 2012, its ref. [9]) was not found")
 
 #: the files of a results folder (written together, atomically, by :func:`write_results`)

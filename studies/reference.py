@@ -1,8 +1,8 @@
 """Human values and the paper's own numbers that the study tables are set beside.
 
 Only values we hold are given, each with its source; where the paper cites a human value that
-was lost from our copy of the paper (``shared/reference/000_62e616d72b196ea7.txt`` has its
-numbers stripped in most places; ``shared/reference/paper-numbers.md`` §1.3 and §5), the table
+was lost from our copy of the paper (a text copy of Endo & Herr 2014 with its numbers stripped
+in most places; Herr & Grabowski 2012, Proc R Soc B 279:457-464, was not found), the table
 says "not recovered" instead of a number.
 
 * Participants (Table I, human column of Table II's speed): the WBDS table shipped in

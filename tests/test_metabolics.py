@@ -20,7 +20,7 @@ from neuromech.metabolics import (
     umberger2003_rates,
 )
 
-F_MAX, L_OPT, V_MAX_NORM = 2000.0, 0.11, 12.0  # Geyer's hip flexor (paper-numbers.md §2.2)
+F_MAX, L_OPT, V_MAX_NORM = 2000.0, 0.11, 12.0  # Geyer's hip flexor (nms_model_MechInit.m, 2006)
 MASS = muscle_mass(F_MAX, L_OPT)
 
 

@@ -27,7 +27,7 @@ from neuromech.muscle import (
     tendon_stiffness_from_strain,
 )
 
-# Geyer's hip flexor (paper-numbers.md §2.2) with a stiff linear tendon, the brief's stiff case.
+# Geyer's hip flexor (nms_model_MechInit.m, 2006) with a stiff linear tendon, the brief's stiff case.
 HFL = HillParams(f_max=2000.0, l_opt=0.11, v_max=12.0, l_slack=0.10, k_se=3e5)
 SOL = HillParams(f_max=4000.0, l_opt=0.04, v_max=6.0, l_slack=0.26, k_se=tendon_stiffness_from_strain(4000.0, 0.26))
 

@@ -1,8 +1,10 @@
 """The parameter table: 28 optimisation parameters, valid nominal set, generated docs in sync."""
 
+import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from neuromech.params import ALL_PARAMS, OPTIMISED, markdown_table, nominal_params, optimised_bounds, validate
 
@@ -42,3 +44,45 @@ def test_shipped_walkers_sit_inside_their_bounds_except_where_a_reason_is_record
         u = Scaling().encode(np.array([values[n] for n in OPTIMISED]))
         near = {n for n, ui in zip(OPTIMISED, u) if min(ui, 1.0 - ui) < 0.03}
         assert near <= set(AT_BOUND_WITH_REASON), (who, sorted(near - set(AT_BOUND_WITH_REASON)))
+
+
+#: what cites material that is not in the repository (the reference folder beside the project)
+_OUTSIDE = re.compile(r"shared/(data|reference)|paper-numbers\.md|000_62e616d72b196ea7")
+#: files that may name it: this test, and the test that compares the shipped data with the
+#: original conversions when they happen to sit beside the repository (skipped otherwise)
+_MAY_NAME_IT = {"tests/test_params_table.py", "tests/test_analysis.py"}
+
+
+def test_no_file_in_the_repository_cites_files_outside_it():
+    import subprocess
+
+    root = Path(__file__).parent.parent
+    ls = subprocess.run(["git", "ls-files"], cwd=root, capture_output=True, text=True)
+    if ls.returncode != 0:
+        pytest.skip("not a git checkout")
+    files = ls.stdout.split()
+    bad = []
+    for name in files:
+        path = root / name
+        if name in _MAY_NAME_IT or not path.is_file() or path.stat().st_size > 2_000_000:
+            continue
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            continue  # binary
+        bad += [f"{name}:{i}" for i, line in enumerate(text.splitlines(), 1) if _OUTSIDE.search(line)]
+    assert not bad, f"cite the published source or a file in the repository instead: {bad}"
+
+
+def test_the_parameter_table_lists_its_sources_in_full():
+    from neuromech.params import SOURCES
+
+    doc = markdown_table()
+    sources = doc.split("## Sources", 1)[1]
+    for key, ref in SOURCES:
+        assert f"**{key}**" in sources and re.search(r"\(\d{4}\)|\d{4}\b", ref), key
+    # the abbreviations the source column uses are among them
+    column = " ".join(s.source for s in ALL_PARAMS)
+    for abbreviation in ("G&H 2010", "Geyer's 2006 model scripts", "Endo & Herr 2014", "Winter 1991",
+                         "Riener & Edrich 1999", "SCONE's ControllerGH2010"):
+        assert abbreviation in column and abbreviation in dict(SOURCES), abbreviation

@@ -1,1 +1,1 @@
-"""Package data: copy of `shared/data/dorschky2019_p01_walking` (Apache-2.0, BioMAC-Sim-Toolbox; see README.md)."""
+"""Package data: Dorschky et al. (2019) P01 walking, (Apache-2.0, BioMAC-Sim-Toolbox; see README.md)."""

@@ -1,1 +1,1 @@
-"""Package data: copy of `shared/data/winter1991_normal_cadence` (Apache-2.0, BioMAC-Sim-Toolbox; see README.md)."""
+"""Package data: Winter (1991) normal cadence, (Apache-2.0, BioMAC-Sim-Toolbox; see README.md)."""
