@@ -109,16 +109,22 @@ def correlation(key: str, model: gait.CycleStats) -> float:
                                                 reference_pct=ref.gait_cycle_pct))
 
 
+def strides_text(k: int, leg: str = "r") -> str:
+    """``"14 right-leg strides"``: how many strides of which leg a cycle figure averages (the
+    summary's ``strides_analysed`` for the right leg's analysed strides)."""
+    return f"{k} {'right' if leg == 'r' else 'left'}-leg stride{'s' * (k != 1)}"
+
+
 def _band(ax, pct, mean, sd, colour, label):
     ax.fill_between(pct, mean - sd, mean + sd, color=colour, alpha=0.25, lw=0)
     ax.plot(pct, mean, color=colour, lw=1.8, label=label)
 
 
-def _cycle_panel(ax, key: str, model: gait.CycleStats, ylabel: str, title: str) -> float:
+def _cycle_panel(ax, key: str, model: gait.CycleStats, ylabel: str, title: str, leg: str = "r") -> float:
     pr, mr, sr = reference_curve(key)
     _band(ax, pr, mr, np.nan_to_num(sr), HUMAN_COLOUR, "human mean ± SD")
     k = model.cycles.shape[0]
-    _band(ax, model.pct, model.mean, model.sd, MODEL_COLOUR, f"model mean ± SD ({k} stride{'s' * (k != 1)})")
+    _band(ax, model.pct, model.mean, model.sd, MODEL_COLOUR, f"model mean ± SD ({strides_text(k, leg)})")
     r = correlation(key, model)
     ax.text(0.03, 0.95, f"R = {r:.2f}", transform=ax.transAxes, va="top", fontsize=9,
             bbox=dict(boxstyle="round", fc="white", ec="0.7"))
@@ -137,16 +143,17 @@ def _save(fig, path) -> Path:
     return path
 
 
-def fig4_joints(model: Mapping[str, gait.CycleStats], path, title: str | None = None) -> Path:
+def fig4_joints(model: Mapping[str, gait.CycleStats], path, title: str | None = None, leg: str = "r") -> Path:
     """Fig. 4: hip, knee and ankle angles (top) and torques (bottom) over the gait cycle,
-    model mean ± SD over strides against the human mean ± SD, with R in each panel."""
+    model mean ± SD over strides (of ``leg``, as :func:`cycle_data`) against the human mean ± SD,
+    with R in each panel."""
     plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(11, 6.2), sharex=True)
     names = {"hip": ("hip flexion", "hip torque (+ = flexion)"), "knee": ("knee flexion", "knee torque (+ = flexion)"),
              "ankle": ("ankle dorsiflexion", "ankle torque (+ = dorsiflexion)")}
     for c, j in enumerate(JOINTS):
-        _cycle_panel(axes[0, c], f"angle_{j}", model[f"angle_{j}"], "angle (deg)", names[j][0])
-        _cycle_panel(axes[1, c], f"torque_{j}", model[f"torque_{j}"], "torque (N m/kg)", names[j][1])
+        _cycle_panel(axes[0, c], f"angle_{j}", model[f"angle_{j}"], "angle (deg)", names[j][0], leg)
+        _cycle_panel(axes[1, c], f"torque_{j}", model[f"torque_{j}"], "torque (N m/kg)", names[j][1], leg)
         axes[1, c].set_xlabel("gait cycle (%)")
     axes[0, 0].legend(loc="lower left", fontsize=7)
     fig.suptitle(title or "Joint angles and torques (human: Winter 1991 angles, Dorschky 2019 moments)", fontsize=11)
@@ -154,13 +161,13 @@ def fig4_joints(model: Mapping[str, gait.CycleStats], path, title: str | None = 
     return _save(fig, path)
 
 
-def fig5_grf(model: Mapping[str, gait.CycleStats], path, title: str | None = None) -> Path:
+def fig5_grf(model: Mapping[str, gait.CycleStats], path, title: str | None = None, leg: str = "r") -> Path:
     """Fig. 5: horizontal and vertical ground reaction force over the gait cycle, model mean ±
     SD against Winter's (1991) mean ± SD, with R in each panel."""
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharex=True)
-    _cycle_panel(axes[0], "grf_x", model["grf_x"], "force (BW)", "horizontal GRF (+ = forward)")
-    _cycle_panel(axes[1], "grf_y", model["grf_y"], "force (BW)", "vertical GRF")
+    _cycle_panel(axes[0], "grf_x", model["grf_x"], "force (BW)", "horizontal GRF (+ = forward)", leg)
+    _cycle_panel(axes[1], "grf_y", model["grf_y"], "force (BW)", "vertical GRF", leg)
     for ax in axes:
         ax.set_xlabel("gait cycle (%)")
     axes[1].legend(loc="lower center", fontsize=7)
@@ -169,7 +176,7 @@ def fig5_grf(model: Mapping[str, gait.CycleStats], path, title: str | None = Non
     return _save(fig, path)
 
 
-def fig6_energy(model: Mapping[str, gait.CycleStats], path, title: str | None = None) -> Path:
+def fig6_energy(model: Mapping[str, gait.CycleStats], path, title: str | None = None, leg: str = "r") -> Path:
     """Fig. 6: potential + kinetic, elastic and total (their sum) energy over the gait cycle,
     mean ± SD over strides.  Each curve is drawn relative to the minimum of its mean (the
     absolute level, mostly m g h, would hide the exchange)."""
@@ -188,7 +195,7 @@ def fig6_energy(model: Mapping[str, gait.CycleStats], path, title: str | None = 
     ax.set_xlabel("gait cycle (%)")
     ax.set_ylabel("energy above its minimum (J)")
     ax.legend(fontsize=8)
-    ax.set_title(title or f"Mechanical energy over the gait cycle ({k} stride{'s' * (k != 1)})", fontsize=11)
+    ax.set_title(title or f"Mechanical energy over the gait cycle ({strides_text(k, leg)})", fontsize=11)
     fig.tight_layout()
     return _save(fig, path)
 

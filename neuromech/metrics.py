@@ -34,7 +34,7 @@ if TYPE_CHECKING:
 
 __all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_COT_DISTANCE", "MIN_SWING", "analysed_strides", "body_mass",
            "body_weight", "correlations", "cost_of_transport", "energetics", "energy_balance", "gait_events",
-           "HUMAN_MEASURES", "human_measures", "json_ready",
+           "HUMAN_MEASURES", "STRIDES_NOTE", "human_measures", "json_ready",
            "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers", "valid_part"]
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
@@ -138,6 +138,12 @@ def valid_part(res: SimResult) -> SimResult:
     return res
 
 
+#: what the summary's two stride counts are
+STRIDES_NOTE = ("strides_analysed: right-leg strides from the third right heel strike on (all of them with fewer "
+                "than five heel strikes), over which R, energetics and the human measures are computed; "
+                "strides_both_legs: those and every left-leg stride, over which stride time and length are averaged")
+
+
 def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
     """The JSON-ready summary of one run (see module docstring); ``R`` against ``reference``
     when given (a user's data, :func:`neuromech.reference_data.read_reference_csv`, named in
@@ -148,6 +154,12 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
     why for each section that could not be computed.  A blown-up run is summarised over the
     samples before the failing one (:func:`valid_part`); an infeasible start only by its
     status and cause.
+
+    Two stride counts, as ``strides_note`` says: ``strides_analysed``, the right leg's strides
+    from its third heel strike on (:func:`analysed_strides`), over which R, the energetics, the
+    energy balance and the human measures are computed (the strides a figure's cycle shows);
+    ``strides_both_legs``, those and every left-leg stride, over which the stride time and length
+    are averaged (speed and step length: from the first to the last of those heel strikes).
     """
     undefined: dict[str, str] = {}
 
@@ -164,7 +176,8 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
     if reference is not None:
         out["R_reference"] = reference.name
     empty = dict(distance_m=None, heel_strikes_right=0, heel_strikes_left=0, speed_m_s=None, step_length_m=None,
-                 stride_time_s=None, stride_length_m=None, strides_analysed=0,
+                 stride_time_s=None, stride_length_m=None, strides_analysed=0, strides_both_legs=0,
+                 strides_note=STRIDES_NOTE,
                  cot_J_per_N_m=dict.fromkeys(MET_MODELS),
                  cot_note="net muscle metabolic energy (no basal rate) / (body weight x distance)",
                  R=None, energetics=None, human=None, energy_balance=None)
@@ -183,7 +196,8 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
     gs = section("gait", lambda: gait.gait_summary(v.t, x, strides, hs_l)) if len(strides) >= 2 else None
     if gs is not None:
         out.update(speed_m_s=gs.speed, step_length_m=gs.step_length, stride_time_s=gs.stride_time,
-                   stride_length_m=gs.stride_length, strides_analysed=gs.n_strides)
+                   stride_length_m=gs.stride_length, strides_analysed=len(strides) - 1,
+                   strides_both_legs=gs.n_strides)
         i0, i1 = (int(np.searchsorted(v.t, s)) for s in (strides[0], strides[-1]))
         i1 = min(i1, len(v.t) - 1)
         dist = float(x[i1] - x[i0])
@@ -297,7 +311,7 @@ def energetics(res: SimResult, strides: np.ndarray) -> dict:
     work = {"FibPos_J": sum(ce_pos.values()), "FibNeg_J": sum(ce_neg.values()), "ElaPos_J": sum(el_pos.values())}
     work["FibNet_J"] = work["FibPos_J"] + work["FibNeg_J"]
     work.update({k[:-2]: v / mgl for k, v in list(work.items())})
-    work["per_muscle_J"] = {m: (ce_pos[m], ce_neg[m]) for m in ce_pos}
+    work["per_muscle_J"] = {m: {"FibPos_J": ce_pos[m], "FibNeg_J": ce_neg[m]} for m in ce_pos}
     work["per_elastic_pos_J"] = el_pos
     joint_power = sum(res.y(f"tau_{j}_{s}") * res.x(f"{j}_{s}_d") for j in ("hip", "knee", "ankle") for s in "rl")
     w_pos, w_neg, _ = gait.cycle_work(res.t, joint_power, cycles)

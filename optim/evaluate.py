@@ -56,7 +56,8 @@ class Metrics:
     ``r``: maximum cross-correlation of the right leg's mean ankle, knee and hip angle cycle
     with Winter (1991) (None with fewer than two analysed strides); ``r_mean`` their mean.
     ``mechanism``, ``mechanism_penalty``, ``shape_penalty``: the mechanism measure of a
-    completed walk (module docstring; None for any other run).
+    completed walk (module docstring; None for any other run).  ``strides``: the right-leg
+    strides analysed (the summary's ``strides_analysed``, the strides R is computed over).
     """
 
     status: str

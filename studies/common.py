@@ -85,7 +85,8 @@ class Entry:
         if self.walks:
             s = self.summary
             return (f"walks {s['time_walked_s']:g} s, {fmt_num(s['speed_m_s'], '.3f')} m/s, "
-                    f"{s['strides_analysed']} strides analysed")
+                    f"{s['strides_analysed']} right-leg strides analysed ({s.get('strides_both_legs')} of both "
+                    "legs for stride time and length)")
         return f"{self.state.replace('_', ' ')}: {self.reason}"
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from neuromech.figures import strides_text
 from studies.common import Study, cycles, placeholder_png, script_main
 
 
@@ -19,9 +20,9 @@ def build_cycle_figure(study: Study, out: Path, name: str, title: str, draw: Cal
         if cd is None:
             lines.append(f"{e.name}: {why}")
             continue
-        k = cd["angle_hip"].cycles.shape[0]
-        lines.append(f"{e.name}: {k} stride{'s' * (k != 1)}")
-        p = draw(cd, out / f"{name}_{e.name}.png", f"{title}, participant {e.name} ({k} stride{'s' * (k != 1)})")
+        k = strides_text(cd["angle_hip"].cycles.shape[0])
+        lines.append(f"{e.name}: {k} analysed")
+        p = draw(cd, out / f"{name}_{e.name}.png", f"{title}, participant {e.name} ({k})")
         paths.append(p)
         if first is None:
             first = (e, cd, k)
@@ -30,8 +31,7 @@ def build_cycle_figure(study: Study, out: Path, name: str, title: str, draw: Cal
         paths.insert(0, placeholder_png(main_path, f"{title}: no participant's optimum walks", lines))
     else:
         e, cd, k = first
-        paths.insert(0, draw(cd, main_path, f"{title}, participant {e.name} ({k} stride{'s' * (k != 1)}; "
-                                            "representative)"))
+        paths.insert(0, draw(cd, main_path, f"{title}, participant {e.name} ({k}; representative)"))
     txt = out / f"{name}.txt"
     txt.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return [*paths, txt]

@@ -43,7 +43,7 @@ ITEMS = ("table1", "table2", "table3", "table4", "efficiency", "cot_models", "so
 
 def status_table(study: Study) -> Table:
     cols = [Col("state", "state", aggregate=False), Col("time_walked", "time walked [s]", ".3g"),
-            Col("speed", "speed [m/s]", ".3f"), Col("strides", "strides analysed", "d"),
+            Col("speed", "speed [m/s]", ".3f"), Col("strides", "right-leg strides analysed", "d"),
             Col("files", "result files present", aggregate=False), Col("sim_wall_s", "simulation wall time [s]", ".2f")]
     t = Table("status", f"Participants: committed results and their {study.duration:g} s re-simulation", cols,
               aggregate=False)

@@ -18,17 +18,19 @@ TITLE = "Table II: walking speed, step length, stride time (and COT)"
 COLUMNS = [Col("speed", "speed [m/s]", ".3f"), Col("speed_human", "human speed, WBDS [m/s]", ".2f"),
            Col("step_length", "step length [m]", ".3f"), Col("stride_time", "stride time [s]", ".3f"),
            Col("stride_length", "stride length [m]", ".3f"), Col("cot", "net COT, eq. 13 [J/(N m)]", ".3f"),
-           Col("strides", "strides analysed", "d")]
+           Col("strides", "right-leg strides analysed", "d"),
+           Col("strides_both", "strides of both legs (stride time, length)", "d")]
 #: column -> summary path
 FIELDS = {"speed": ("speed_m_s",), "step_length": ("step_length_m",), "stride_time": ("stride_time_s",),
           "stride_length": ("stride_length_m",), "cot": ("cot_J_per_N_m", "krishnaswamy2011"),
-          "strides": ("strides_analysed",)}
+          "strides": ("strides_analysed",), "strides_both": ("strides_both_legs",)}
 
 
 def values(e) -> dict:
     out = {k: summary_value(e, *path) for k, path in FIELDS.items()}
-    if out["strides"][0] is not None:
-        out["strides"] = (int(out["strides"][0]), None)
+    for k in ("strides", "strides_both"):
+        if out[k][0] is not None:
+            out[k] = (int(out[k][0]), None)
     out["speed_human"] = (reference.wbds_value(e.name, "comfortable_speed_m_per_s"), None)
     return out
 
@@ -51,8 +53,10 @@ def table(study: Study):
              "cot": "within 1 SD of the human COT (values not recovered)"}
     return participant_table(
         study, "table2_gait", TITLE, COLUMNS, values, reference={"human": human, "paper (model)": paper},
-        notes=["Model values from neuromech.metrics.summarize of the re-simulated optimum: right-leg strides "
-               "(the first two skipped when there are five or more); COT = net muscle metabolic energy "
+        notes=["Model values from neuromech.metrics.summarize of the re-simulated optimum.  Right-leg strides "
+               "analysed: from the third right heel strike on (all with fewer than five), the strides of the "
+               "COT, R and the cycle figures; stride time and length average those and every left-leg stride "
+               "(strides of both legs); COT = net muscle metabolic energy "
                "(Krishnaswamy et al. 2011, eq. 13; no basal rate) / (body weight x distance).",
                "Human speed: each participant's comfortable treadmill speed (WBDS); the participants' own step "
                "lengths and stride times are not in our copy of WBDS, so Winter's (1991) ensemble is given."])

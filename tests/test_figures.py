@@ -85,3 +85,27 @@ def test_figures_from_a_short_simulation(tmp_path):
                 "grf_y"):
         tol = 1e-3 if key.startswith("torque") else 1e-9
         assert figures.correlation(key, cd[key]) == pytest.approx(rep[key], abs=tol), key
+
+
+def test_stride_counts_say_which_strides_they_count(tmp_path, monkeypatch):
+    """The summary's strides_analysed is the number of right-leg strides the figures average
+    (and say so); strides_both_legs adds the left leg's, over which stride time is averaged."""
+    import neuromech as nm
+    from neuromech.metrics import analysed_strides, gait_events
+
+    res = nm.run(nm.load_params(nm.committed_walker("WBDS01"), nm.load_participant("WBDS01")), 8.0)
+    s = nm.summarize(res)
+    ev = gait_events(res)
+    hs = analysed_strides(ev["r"].heel_strike)
+    cd = figures.cycle_data(res, hs)
+    k = cd["angle_hip"].cycles.shape[0]
+    assert s["strides_analysed"] == k == len(hs) - 1 >= 3
+    assert s["strides_both_legs"] == k + len(ev["l"].heel_strike) - 1 > k
+    assert "strides_analysed: right-leg" in s["strides_note"] and "strides_both_legs" in s["strides_note"]
+    labels = []
+    real = figures._band
+    monkeypatch.setattr(figures, "_band", lambda ax, *a: labels.append(a[-1]) or real(ax, *a))
+    figures.fig4_joints(cd, tmp_path / "fig4.png")
+    figures.fig6_energy(cd, tmp_path / "fig6.png")
+    assert f"model mean ± SD ({k} right-leg strides)" in labels
+    assert figures.strides_text(1, "l") == "1 left-leg stride"

@@ -191,7 +191,8 @@ def test_tables_equal_the_summary_of_the_same_simulation(study_run):
         pytest.skip("the walking parameter set no longer walks the nominal body: n/a path checked")
     g = row("table2_gait")
     for key, path in (("speed", "speed_m_s"), ("step_length", "step_length_m"), ("stride_time", "stride_time_s"),
-                      ("stride_length", "stride_length_m"), ("strides", "strides_analysed")):
+                      ("stride_length", "stride_length_m"), ("strides", "strides_analysed"),
+                      ("strides_both", "strides_both_legs")):
         assert _close(g[key], s[path]), key
     assert _close(g["cot"], s["cot_J_per_N_m"]["krishnaswamy2011"])
     c = row("cot_models")
