@@ -26,7 +26,6 @@ samples and says so in its summary_window (distance_m, status and time walked: t
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from neuromech.checks import CONFIG_LIMITS
@@ -47,7 +46,7 @@ from neuromech.runner import (
     start_state,
 )
 from neuromech.walker import SimConfig
-from neuromech.writers import simulate_to_folder
+from neuromech.writers import OUTPUT_FILES, simulate_to_folder, summary_text
 
 # the runner's names stay importable from here for older code; new code imports neuromech.runner
 __all__ = ["UsageError", "main",
@@ -151,7 +150,9 @@ def main(argv: list[str] | None = None) -> int:
         p, cfg, part, duration, out, ref, pert = _check_inputs(args)
         summary = simulate_to_folder(p, duration, cfg, out, part, plot=args.plot, reference=ref,
                                      summary_only=args.summary_only, perturbations=pert)
-        print(json.dumps(summary, indent=1, allow_nan=False))
+        print(summary_text(summary))
+        files = [f for f in OUTPUT_FILES if (out / f).is_file()]
+        print(f"wrote {', '.join(files)} in {out} (summary.json: every measure)")
         return 0
 
     return run(ap.prog, body)

@@ -17,8 +17,8 @@ from neuromech.plots import plot_run
 if TYPE_CHECKING:
     from neuromech.runner import SimResult
 
-__all__ = ["KEEP_SAMPLES", "OUTPUT_FILES", "TimeseriesWriter", "simulate_to_folder", "write_outputs",
-           "write_summary", "write_timeseries"]
+__all__ = ["KEEP_SAMPLES", "OUTPUT_FILES", "TimeseriesWriter", "simulate_to_folder", "summary_text",
+           "write_outputs", "write_summary", "write_timeseries"]
 
 #: state columns renamed in ``timeseries.csv`` so that every column name is unique
 STATE_COLUMN_RENAMES = {"time [s]": "state_time [s]"}
@@ -150,6 +150,53 @@ def write_summary(summary: dict, path: str | Path) -> Path:
     path = Path(path)
     path.write_text(json.dumps(json_ready(summary), indent=1, allow_nan=False))
     return path
+
+
+def _num(v, spec: str, unit: str = "") -> str:
+    return "n/a" if v is None else f"{v:{spec}}{unit}"
+
+
+def summary_text(summary: dict) -> str:
+    """A short, labelled reading of a summary (:func:`neuromech.metrics.summarize`) for the
+    terminal: outcome, gait, stride counts, COT, R and the energy balance, one topic a line.
+    ``summary.json`` keeps everything."""
+    s = summary
+    who = s.get("participant")
+    head = f"{who['name']} ({who['body_mass_kg']:g} kg, {who['height_m']:g} m): " if who else ""
+    outcome = (f"completed, {s['time_walked_s']:.2f} s walked" if s["status"] == "completed" else
+               f"{s['status']} at t = {s['time_walked_s']:.2f} s ({s['cause']})")
+    lines = [f"{head}{outcome}, distance {_num(s['distance_m'], '.2f', ' m')}"]
+    if s.get("summary_window"):
+        w = s["summary_window"]
+        lines.append(f"summary over {w['from_s']:.1f}-{w['to_s']:.1f} s (the samples kept in memory)")
+    lines.append(f"speed {_num(s['speed_m_s'], '.3f', ' m/s')}, step length {_num(s['step_length_m'], '.3f', ' m')}, "
+                 f"stride time {_num(s['stride_time_s'], '.3f', ' s')}, "
+                 f"stride length {_num(s['stride_length_m'], '.3f', ' m')}")
+    lines.append(f"strides: {s['strides_analysed']} of the right leg analysed (R, energetics), "
+                 f"{s['strides_both_legs']} of both legs (stride time, length); heel strikes right "
+                 f"{s['heel_strikes_right']}, left {s['heel_strikes_left']}")
+    cot = s.get("cot_J_per_N_m") or {}
+    names = {"krishnaswamy2011": "Krishnaswamy 2011 (eq. 13)", "umberger2003": "Umberger 2003",
+             "bhargava2004": "Bhargava 2004"}
+    lines.append("net COT [J/(N m)]: " + ", ".join(f"{names.get(k, k)} {_num(v, '.3f')}" for k, v in cot.items()))
+    r = s.get("R")
+    if r:
+        ref = f" against {s['R_reference']}" if s.get("R_reference") else ""
+        groups = {"angles": "angle_", "torques": "torque_", "GRF": "grf_"}
+        parts = []
+        for label, prefix in groups.items():
+            vals = [f"{k[len(prefix):]} {_num(v, '.3f')}" for k, v in r.items() if k.startswith(prefix)]
+            if vals:
+                parts.append(f"{label} " + ", ".join(vals))
+        lines.append(f"R (eq. 14){ref}: " + "; ".join(parts))
+    eb = s.get("energy_balance")
+    if eb:
+        frac = eb.get("residual_fraction")
+        lines.append(f"energy balance: residual {_num(eb.get('residual_J_per_stride'), '.2f', ' J')} per stride, "
+                     f"{_num(None if frac is None else 100 * frac, '.2f', ' %')} of the gross work")
+    if s.get("undefined"):
+        lines.append("not computed: " + "; ".join(f"{k} ({v})" for k, v in s["undefined"].items()))
+    return "\n".join(lines)
 
 
 def _write_files(res: SimResult, folder: Path, participant, plot: bool, reference=None) -> dict:

@@ -81,3 +81,31 @@ def test_participant_nominal_runs_the_shipped_walker_on_the_80_kg_body(tmp_path)
     other = tmp_path / "p1"
     assert main(["--participant", "1", "--duration", "3", "--out", str(other)]) == 0
     assert json.loads((other / "summary.json").read_text())["distance_m"] != pytest.approx(ref["distance_m"])
+
+
+def test_the_printed_summary_is_short_and_labelled_and_the_file_keeps_everything(tmp_path, capsys):
+    from neuromech.simulate import main
+
+    out = tmp_path / "out"
+    assert main(["--participant", "WBDS01", "--duration", "6", "--summary-only", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    lines = printed.strip().splitlines()
+    assert len(lines) <= 10 and "{" not in printed and "per_muscle" not in printed
+    assert lines[0].startswith("WBDS01 (74.3 kg, 1.725 m): completed, 6.00 s walked")
+    for label in ("speed", "stride time", "strides:", "of the right leg analysed", "of both legs", "net COT",
+                  "Krishnaswamy 2011", "R (eq. 14)", "angles hip", "energy balance", "wrote summary.json"):
+        assert label in printed, label
+    summary = json.loads((out / "summary.json").read_text())
+    per_muscle = summary["energetics"]["fibre_work"]["per_muscle_J"]
+    assert set(per_muscle["APF_r"]) == {"FibPos_J", "FibNeg_J"}
+    assert f"{summary['strides_analysed']} of the right leg analysed" in printed
+
+
+def test_the_printed_summary_of_a_fall_says_when_and_why():
+    from neuromech.writers import summary_text
+
+    s = summarize(simulate(nominal_params(), 0.2))
+    s.update(status="fell", cause="hip too low", time_walked_s=2.28, fell=True)
+    text = summary_text(s)
+    assert text.splitlines()[0].startswith("fell at t = 2.28 s (hip too low)")
+    assert "not computed: R (" in text
