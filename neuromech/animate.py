@@ -14,6 +14,9 @@ The units' lines are a picture, not geometry: the model's moment arms are consta
 units have no paths.
 
 Output: GIF through matplotlib's Pillow writer; ``.mp4`` through ffmpeg where it is installed.
+A GIF plays at the nearest rate its whole-centisecond frame delays allow (:func:`gif_fps`: 30 fps
+plays at 33.3, at most 50), and its frames are chosen at that rate, so it lasts as long as the
+walk; the command prints the frames, rate and length.
 
 Command line::
 
@@ -115,9 +118,25 @@ def unit_paths(pts: dict[str, np.ndarray], leg: str, p) -> dict[str, np.ndarray]
     return paths
 
 
+def gif_fps(fps: float) -> float:
+    """The frame rate a GIF can play: its frame delays are whole centiseconds, and viewers
+    slow delays below 2 cs down to 10 cs, so ``fps`` becomes ``100 / round(100 / fps)``, at
+    most 50 (25 stays 25, 30 becomes 33.3, 60 becomes 50)."""
+    return 100.0 / max(2, round(100.0 / fps))
+
+
+def frame_times(t0: float, t_end: float, fps: float, speed: float = 1.0) -> np.ndarray:
+    """Simulated times of the frames of a video of ``t0``-``t_end`` played at ``fps`` and
+    ``speed`` x real time: every ``speed / fps`` s from ``t0``, the last at or before ``t_end``
+    (so the video lasts the simulated time / ``speed``, plus the last frame's own delay)."""
+    h = speed / fps
+    return t0 + h * np.arange(int(np.floor((t_end - t0) / h + 1e-9)) + 1)
+
+
 def frame_data(res, fps: float = 25.0, speed: float = 1.0) -> dict:
     """What the frames show, sampled at ``fps`` frames per second of video played at ``speed``
-    x real time: times, stick points, unit paths and forces/F_max, GRF arrows (BW)."""
+    x real time (:func:`frame_times`, each frame the recorded sample nearest its time): times,
+    stick points, unit paths and forces/F_max, GRF arrows (BW)."""
     from eom.body import load_body
     from neuromech.params import PARAM_NAMES
     from neuromech.walker import state_layout
@@ -125,9 +144,10 @@ def frame_data(res, fps: float = 25.0, speed: float = 1.0) -> dict:
     if fps <= 0 or speed <= 0:
         raise ValueError("fps and speed must be positive")
     t = np.asarray(res.t, float)
-    dt_rec = float(t[1] - t[0]) if t.size > 1 else 1.0
-    every = max(1, int(round(speed / (fps * dt_rec))))
-    idx = np.arange(0, t.size, every)
+    times = frame_times(t[0], t[-1], fps, speed)
+    right = np.clip(np.searchsorted(t, times), 0, t.size - 1)
+    left = np.clip(right - 1, 0, t.size - 1)
+    idx = np.where(np.abs(t[left] - times) <= np.abs(t[right] - times), left, right)
     L = state_layout(res.cfg)
     q, qd = res.X[:, L["q"]], res.X[:, L["qd"]]
     P = dict(zip(PARAM_NAMES, np.asarray(res.p, float)))
@@ -157,7 +177,8 @@ def animate(res, out: str | Path, fps: float = 25.0, speed: float = 1.0, title: 
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix == ".gif":
-        writer = animation.PillowWriter(fps=fps)
+        fps = gif_fps(fps)
+        writer = _gif_writer()(fps=fps)
     elif suffix == ".mp4":
         if not animation.writers.is_available("ffmpeg"):
             raise RuntimeError("writing .mp4 needs ffmpeg on the PATH; write a .gif instead")
@@ -221,13 +242,36 @@ def animate(res, out: str | Path, fps: float = 25.0, speed: float = 1.0, title: 
     return out
 
 
-def outcome_line(written: Path, res, duration: float) -> str:
-    """What the command printed after writing ``written``: the file, and for a walk that did not
-    complete ``duration`` s, its status, cause and why the animation is shorter."""
+def _gif_writer():
+    """The GIF writer class (made on first use: matplotlib is imported lazily)."""
+    from matplotlib import animation
+
+    class GifWriter(animation.PillowWriter):
+        """Pillow's GIF writer with the frame delay in exact centiseconds (matplotlib's
+        ``int(1000 / fps)`` ms is cut to whole centiseconds by Pillow: 30 fps played at 33)."""
+
+        def finish(self):
+            self._frames[0].save(self.outfile, save_all=True, append_images=self._frames[1:],
+                                 duration=10 * round(100.0 / self.fps), loop=0)
+
+    return GifWriter
+
+
+def outcome_line(written: Path, res, duration: float, fps: float | None = None, speed: float = 1.0) -> str:
+    """What the command prints after writing ``written``: a walk that did not complete
+    ``duration`` s first (its status, time and cause, and that the animation ends there), then
+    the file; with ``fps``, its frames and how long it plays (a GIF's rate as :func:`gif_fps`)."""
+    video = ""
+    if fps is not None:
+        shown = fps if Path(written).suffix.lower() != ".gif" else gif_fps(fps)
+        n = frame_times(float(res.t[0]), float(res.t[-1]), shown, speed).size
+        video = f": {n} frames at {shown:.3g} fps, {n / shown:.2f} s of video"
+        if shown != fps:
+            video += f" (GIF frame delays are whole centiseconds: {fps:g} fps plays at {shown:.3g})"
     if res.completed:
-        return f"wrote {written} ({res.t_end:.2f} s walked)"
-    return (f"wrote {written}, but the walker {res.status} at t = {res.t_end:.2f} s ({res.cause}): the animation "
-            f"shows {res.t_end:.2f} s of the {duration:g} s asked for")
+        return f"wrote {written} ({res.t_end:.2f} s walked){video}"
+    return (f"the walker {res.status} at t = {res.t_end:.2f} s ({res.cause}), so the animation ends there: "
+            f"{res.t_end:.2f} s of the {duration:g} s asked for; wrote {written}{video}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -254,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
         res = simulate(p, args.duration)
         written = animate(res, out, fps, speed,
                           title=f"participant {args.participant}: {res.t_end:.2f} s, {res.status}")
-        print(outcome_line(written, res, args.duration))
+        print(outcome_line(written, res, args.duration, fps, speed))
         return 0
 
     return run(ap.prog, body)

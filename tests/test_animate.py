@@ -87,7 +87,10 @@ def test_a_walker_that_fell_is_reported_with_why_the_animation_is_shorter(tmp_pa
     fell = simulate(load_params(None, load_body(1)), 3.0)  # participant 1 on the nominal values falls at ~2.3 s
     assert fell.status == "fell"
     line = animate.outcome_line(tmp_path / "w.gif", fell, 3.0)
-    assert "fell at t = 2.28 s" in line and "hip too low" in line and "of the 3 s asked for" in line
+    assert line.startswith("the walker fell at t = 2.28 s (hip too low") and "of the 3 s asked for" in line
+    assert "wrote" in line.split("asked for")[1]     # the fall first, then what was written
+    assert animate.outcome_line(tmp_path / "w.gif", fell, 3.0, fps=25).endswith(
+        f"wrote {tmp_path / 'w.gif'}: 58 frames at 25 fps, 2.32 s of video")
     ok = simulate(load_params(None, load_body(1)), 0.2)
     assert animate.outcome_line(tmp_path / "w.gif", ok, 0.2) == f"wrote {tmp_path / 'w.gif'} (0.20 s walked)"
 
@@ -101,3 +104,24 @@ def test_the_gif_says_which_leg_is_which(short_run, tmp_path, monkeypatch):
                         lambda self, *a, **k: seen.append([h.get_label() for h in k["handles"]]) or real(self, *a, **k))
     animate.animate(short_run, tmp_path / "l.gif", fps=5)
     assert seen == [["right leg", "left leg"]]
+
+
+@pytest.mark.parametrize("fps, plays_at", [(25, 25), (30, 100 / 3), (60, 50)])
+def test_the_gif_plays_as_long_as_the_walk(short_run, tmp_path, fps, plays_at):
+    """A GIF's frame delays are whole centiseconds: the frames are chosen at the rate it can
+    play, so its length is the simulated time (plus the last frame's delay), whatever the fps."""
+    from PIL import Image
+
+    assert animate.gif_fps(fps) == pytest.approx(plays_at)
+    out = animate.animate(short_run, tmp_path / "walk.gif", fps=fps)
+    with Image.open(out) as im:
+        delays = []
+        for i in range(im.n_frames):
+            im.seek(i)
+            delays.append(im.info["duration"])
+    span = short_run.t[-1] - short_run.t[0]
+    assert len(set(delays)) == 1 and delays[0] == pytest.approx(1000 / plays_at, abs=0.5)
+    assert span <= sum(delays) / 1000 <= span + 1.01 / plays_at
+    line = animate.outcome_line(out, short_run, 0.4, fps=fps)
+    assert f"{len(delays)} frames at {plays_at:.3g} fps" in line
+    assert ("whole centiseconds" in line) == (fps != plays_at)

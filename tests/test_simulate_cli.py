@@ -109,3 +109,10 @@ def test_the_printed_summary_of_a_fall_says_when_and_why():
     text = summary_text(s)
     assert text.splitlines()[0].startswith("fell at t = 2.28 s (hip too low)")
     assert "not computed: R (" in text
+
+
+def test_print_of_a_simresult_is_one_short_line():
+    res = simulate(nominal_params(), 0.2)
+    text = str(res)
+    assert text == repr(res) and "\n" not in text and len(text) < 200
+    assert text.startswith("SimResult(completed at t = 0.200 s;") and "dt = 0.0005 s" in text
