@@ -5,7 +5,7 @@ What a user calls first::
     import neuromech as nm
 
     part = nm.load_participant(1)                       # shipped number/name or a TOML file
-    p = nm.load_params("my.json", part)                 # nominal values on that body, overridden by the file
+    p = nm.load_params(nm.committed_walker(1), part)    # its committed walker (or your JSON file) on that body
     res = nm.run(p, 20.0)                               # a SimResult: status, cause, t_end, records
     res = nm.run(p, 20.0, perturbations=nm.Push(5.0, 0.1, 100.0))  # pushes, ground, slope: nm.Perturbations
     summary = nm.summarize(res)                         # speed, COT, R, energetics (JSON-ready)

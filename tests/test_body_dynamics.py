@@ -241,3 +241,40 @@ def test_backends_agree(body_c, numpy_body):
             worst[key] = max(worst[key], err)
             assert err < 1e-10, (key, err)
     print("backend max rel errs: " + ", ".join(f"{k} {v:.2e}" for k, v in worst.items()))
+
+
+def test_numpy_body_returns_numpy_equal_to_the_casadi_functions(body):
+    """eom.body.numpy_body: the same functions, NumPy in and out (floats for 1 x 1 outputs,
+    named tuples for several outputs); its docstring's example runs as written."""
+    import eom.body
+
+    nb = eom.body.numpy_body()
+    assert set(nb) == set(body)
+    rng = np.random.default_rng(5)
+    q, qd = random_state(rng)
+    tau, fext = random_inputs(rng)
+    p = nominal_body_params()
+    args = {"mass_forcing": (q, qd, tau, fext, p), "forward_dynamics": (q, qd, tau, fext, p),
+            "inverse_dynamics": (q, qd, rng.normal(size=9), fext, p)}
+    for name, fn in body.items():
+        a = args.get(name, (q, qd, p))
+        ours = nb[name](*a)
+        ref = fn(*a)
+        ref = ref if isinstance(ref, tuple) else (ref,)
+        ours_t = ours if isinstance(ours, tuple) else (ours,)
+        assert len(ours_t) == len(ref), name
+        if len(ref) > 1:
+            assert ours._fields == tuple(fn.name_out()), name
+        for o, r in zip(ours_t, ref):
+            r = np.array(r)
+            if r.shape == (1, 1):
+                assert isinstance(o, float) and o == r[0, 0], name
+            else:
+                assert isinstance(o, np.ndarray) and o.shape == (r.shape if r.shape[1] > 1 else (r.shape[0],))
+                np.testing.assert_array_equal(o, r.reshape(o.shape))
+    with pytest.raises(TypeError, match="forward_dynamics"):
+        nb["forward_dynamics"](q, qd, p)
+    example = eom.body.__doc__.split("::", 1)[1].split("\n\n:func:", 1)[0]
+    env: dict = {}
+    exec(compile("\n".join(line[4:] for line in example.splitlines()), "eom/body.py", "exec"), env)
+    assert env["qdd"].shape == (9,) and env["qdd"][1] == pytest.approx(-9.81) and env["e"].kinetic == 0.0

@@ -102,6 +102,17 @@ def test_the_readme_python_block_runs(tmp_path, monkeypatch):
     assert env["summary"]["R"]["angle_hip"] > 0.9
 
 
+def _docs_python_blocks() -> list[tuple[str, int, str]]:
+    return [(f.name, i, code) for f in sorted((ROOT / "docs").glob("*.md"))
+            for i, code in enumerate(re.findall(r"```python\n(.*?)```", f.read_text(), flags=re.S))]
+
+
+@pytest.mark.parametrize("doc, i, code", _docs_python_blocks(), ids=lambda v: str(v)[:20])
+def test_the_python_blocks_of_the_docs_run(doc, i, code, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code.replace("nm.run(p, 20.0)", "nm.run(p, 2.0)"), f"docs/{doc}", "exec"), {})
+
+
 @pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "examples").glob("*.py")))
 def test_every_example_script_runs(script, tmp_path):
     assert script in EXAMPLE_ARGS, f"examples/{script}: add its quick arguments to EXAMPLE_ARGS"
