@@ -22,7 +22,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["OpenSimError", "inverse_dynamics", "main", "model_info", "opensim_available"]
+__all__ = ["OpenSimError", "inverse_dynamics", "main", "model_info", "opensim_available", "read_sto"]
 
 
 class OpenSimError(RuntimeError):
@@ -59,6 +59,18 @@ def inverse_dynamics(setup: str | Path) -> Path:
     resolves the loads' data file against the working directory); returns the ``.sto`` written."""
     setup = Path(setup).resolve()
     return Path(_run("inverse-dynamics", str(setup), cwd=setup.parent))
+
+
+def read_sto(path: str | Path) -> dict:
+    """The columns of an OpenSim ``.sto``/``.mot`` table (as :func:`inverse_dynamics` writes),
+    ``{label: 1-D array}``, read as text (no ``opensim`` import)."""
+    import numpy as np
+
+    lines = Path(path).read_text().splitlines()
+    i = next(k for k, line in enumerate(lines) if line.strip() == "endheader")
+    labels = lines[i + 1].split()
+    data = np.atleast_2d(np.loadtxt(lines[i + 2:]))
+    return {name: data[:, k] for k, name in enumerate(labels)}
 
 
 # --- the worker: runs in the subprocess; imports opensim, never casadi ---------------------

@@ -33,3 +33,42 @@ def test_the_worker_refuses_an_unknown_command():
         pytest.skip("opensim is not installed")
     with pytest.raises(OpenSimError, match="unknown command"):
         _run("no-such-command")
+
+
+def _agreement_module():
+    import importlib.util
+
+    path = ROOT / "benchmarks" / "opensim_id_agreement.py"
+    spec = importlib.util.spec_from_file_location("opensim_id_agreement", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_documented_inverse_dynamics_agreement_is_what_the_benchmark_measures(tmp_path):
+    """README and docs/model.md state OpenSim's ID of the README's export (WBDS01, 5 s) against
+    the recorded torques: medians below 1 N m, peaks at contact onsets; the numbers they quote
+    are the benchmark's (re-measure and update both when the walker changes)."""
+    from neuromech.opensim_tools import opensim_available, read_sto
+
+    if not opensim_available():
+        pytest.skip("opensim is not installed (pip install -e '.[validation]')")
+    import neuromech as nm
+
+    bench = _agreement_module()
+    res = nm.run(nm.load_params(nm.committed_walker("WBDS01"), nm.load_participant("WBDS01")), 5.0)
+    readme = (ROOT / "README.md").read_text()
+    model = (ROOT / "docs" / "model.md").read_text()
+    for fine, label in ((False, "5-ms rows"), (True, "every step")):
+        rows, info = bench.agreement(res, tmp_path / label.replace(" ", "_"), fine)
+        for r in rows:
+            assert r["median"] < 1.0, (label, r)
+            kind, ms = r["onset"].split()[0], float(r["onset"].split()[-2])    # "foot flat r +4.8 ms"
+            assert kind in ("heel", "foot") and 0 < ms <= 5.0, (label, r)
+            assert f"| {r['joint']} |" in model and f"{r['max']:.0f} ({r['onset']})" in model, (label, r)
+        hip = max((r for r in rows if r["joint"].startswith("hip")), key=lambda r: r["max"])
+        assert f"{hip['max']:.0f} N m" in readme, (label, hip)
+        assert info["big_near"] > 0.8 * info["big"]
+        assert f"{info['big_near']} of {info['big']}" in model
+    sto = read_sto(tmp_path / "5-ms_rows" / "walker_id.sto")
+    assert sto["time"].size == info["rows"] // 10 + 1 and "hip_r_moment" in sto
