@@ -16,4 +16,5 @@ p = nm.load_params(nm.committed_walker("WBDS01"), part)  # its committed walker 
 res = nm.run(p, seconds)                                 # a SimResult: status, cause, t_end, records
 print(res)
 summary = nm.write_outputs(res, out, part, plot=True)    # timeseries.csv, summary.json, run.png
-print(f"speed {summary['speed_m_s']:.3f} m/s, R {summary['R']}; wrote {out}")
+print(nm.summary_text(summary))                           # what python -m neuromech.simulate prints
+print(f"wrote {out}")

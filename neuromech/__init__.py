@@ -9,6 +9,7 @@ What a user calls first::
     res = nm.run(p, 20.0)                               # a SimResult: status, cause, t_end, records
     res = nm.run(p, 20.0, perturbations=nm.Push(5.0, 0.1, 100.0))  # pushes, ground, slope: nm.Perturbations
     summary = nm.summarize(res)                         # speed, COT, R, energetics (JSON-ready)
+    print(nm.summary_text(summary))                     # the short labelled reading simulate prints
     nm.write_outputs(res, "out/p01", part, plot=True)   # timeseries.csv, summary.json, run.png
 
 ``nm.run`` is :func:`neuromech.runner.simulate` (the package cannot also call it ``simulate``:
@@ -48,6 +49,7 @@ _API = {
     "read_ground_csv": ("neuromech.environment", "read_ground_csv"),
     "summarize": ("neuromech.metrics", "summarize"),
     "write_outputs": ("neuromech.writers", "write_outputs"),
+    "summary_text": ("neuromech.writers", "summary_text"),
     "plot_run": ("neuromech.plots", "plot_run"),
 }
 

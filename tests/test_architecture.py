@@ -81,7 +81,7 @@ def test_public_api_names_what_a_user_calls_first():
     assert nm.run is runner.simulate and nm.SimResult is runner.SimResult
     assert nm.load_participant is inputs.load_participant and nm.load_params is inputs.load_params
     assert nm.summarize is metrics.summarize and nm.write_outputs is writers.write_outputs
-    assert nm.plot_run is plots.plot_run
+    assert nm.plot_run is plots.plot_run and nm.summary_text is writers.summary_text
     assert set(nm.__all__) <= set(dir(nm))
     with pytest.raises(AttributeError):
         nm.no_such_name  # noqa: B018
