@@ -49,7 +49,7 @@ OPTIONAL_ITEMS = ("perturbations",)
 
 def status_table(study: Study) -> Table:
     cols = [Col("state", "state", aggregate=False), Col("time_walked", "time walked [s]", ".3g"),
-            Col("speed", "speed [m/s]", ".3f"), Col("strides", "strides analysed", "d"),
+            Col("speed", "speed [m/s]", ".3f"), Col("strides", "right-leg strides analysed", "d"),
             Col("files", "result files present", aggregate=False), Col("sim_wall_s", "simulation wall time [s]", ".2f")]
     t = Table("status", f"Participants: committed results and their {study.duration:g} s re-simulation", cols,
               aggregate=False)
