@@ -198,13 +198,13 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        "saturated through late swing against the knee-hip posterior clutch; a lower late reference lets it hold "
        "the thigh where it is.  Nominal 0 keeps the walkers found before"),
     _p("swing_fp_kv", "rad s/m", "foot placement: swing thigh references + this x (COM velocity - swing_fp_v0)", 0.0,
-       -2.0, 2.0, "SIMBICON, Yin, Loken & van de Panne 2007 (c_v 0.2-0.5 rad s/m on the swing hip target); ours "
+       -2.0, 2.0, "SIMBICON (c_v 0.2-0.5 rad s/m on the swing hip target [M]); ours "
        "(issue 15): a balance law for the swing leg, so that walkers are less fragile to their parameters; "
        "nominal 0 (off) keeps the walkers found before"),
     _p("swing_fp_v0", "m/s", "foot placement: the COM velocity that needs no correction", 1.3, 0.5, 2.0,
        "ours: the middle of the speed band"),
     _p("swing_fp_kd", "rad/m", "foot placement: swing thigh references + this x (COM x - stance foot x)", 0.0, -5.0,
-       5.0, "SIMBICON c_d 0-0.5 rad/m; ours (issue 15); nominal 0 (off)"),
+       5.0, "SIMBICON c_d 0-0.5 rad/m [M]; ours (issue 15); nominal 0 (off)"),
     _p("thigh_retract", "rad", "swing retraction after max knee extension: reference thigh_ref1 - this", 0.1,
        0.0, 2.5, "assumed; the paper's second reference angle, written as a difference so it is the smaller; "
        "upper bound 2.5 (1.0 and then 1.5 were reached by the walk search, runs s7 and p01, expanded by "
@@ -401,6 +401,9 @@ SOURCES: tuple[tuple[str, str], ...] = (
                     "neuromech/data/winter1991_normal_cadence, see its README)"),
     ("Riener & Edrich 1999", "Riener R, Edrich T (1999) Identification of passive elastic joint moments in the lower "
                              "extremities. J Biomech 32(5):539-544"),
+    ("SIMBICON", "Yin K, Loken K, van de Panne M (2007) SIMBICON: simple biped locomotion control. ACM Trans "
+                 "Graph 26(3):105 [M] (the swing-hip target's feedback on the centre of mass's distance and "
+                 "velocity)"),
 )
 
 
