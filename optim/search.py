@@ -216,12 +216,11 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
     out = sys.stdout if out is None else out
     starts = [dict(s) for s in (starts or [])]
     try:
-        store = Store(folder)
+        store = Store(folder, lock=True)  # the folder's lock first: one run per folder
     except StoreError as exc:
         raise SearchError(str(exc)) from None
     try:
         try:
-            store.lock()
             if resume and not store.legacy_checkpoints:
                 store.check_spec()
         except StoreError as exc:

@@ -108,23 +108,32 @@ def x_hash(x: np.ndarray) -> str:
 class Store:
     """A run's SQLite store (see module docstring)."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, lock: bool = False) -> None:
+        """Open (or create) the store at ``path`` (a run folder or a ``.sqlite`` file).  With
+        ``lock``, the folder's lock file is taken first (:meth:`lock`), before the database is
+        touched: a run refused because another one holds the folder reads and writes nothing."""
         path = Path(path)
         if path.is_dir() or path.suffix != ".sqlite":
             path = path / STORE_NAME
         self.path = path
         self._lock = None
-        existed = path.exists() and path.stat().st_size > 0
         path.parent.mkdir(parents=True, exist_ok=True)
+        if lock:
+            self.lock()
+        existed = path.exists() and path.stat().st_size > 0
         try:
-            self.db = sqlite3.connect(str(path), timeout=60, isolation_level=None)
-            self._open(existed)
-        except sqlite3.DatabaseError as e:
-            raise StoreError(f"{path}: damaged store ({e}); it cannot be read, start a new run "
-                             "in another folder") from None
-        self.db.row_factory = sqlite3.Row
-        if existed:
-            self.verify()
+            try:
+                self.db = sqlite3.connect(str(path), timeout=60, isolation_level=None)
+                self._open(existed)
+            except sqlite3.DatabaseError as e:
+                raise StoreError(f"{path}: damaged store ({e}); it cannot be read, start a new run "
+                                 "in another folder") from None
+            self.db.row_factory = sqlite3.Row
+            if existed:
+                self.verify()
+        except BaseException:
+            self._unlock()
+            raise
 
     def _open(self, existed: bool) -> None:
         if existed:
@@ -175,26 +184,32 @@ class Store:
         import fcntl
         import os
 
-        f = open(self.path.parent / LOCK_NAME, "a+")  # noqa: SIM115 -- held until close
+        if self._lock is not None:
+            return
+        lock_file = self.path.parent / LOCK_NAME
+        f = open(lock_file, "a+")  # noqa: SIM115 -- held until close
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             f.seek(0)
             who = f.read().strip() or "another process"
             f.close()
-            raise StoreError(f"{self.path.parent}: the folder is in use by another run ({who}); wait for it to "
-                             "end or use another out folder") from None
+            raise StoreError(f"{self.path.parent}: the folder is in use by another run ({who} holds the lock "
+                             f"{lock_file}); wait for it to end or use another out folder") from None
         f.seek(0)
         f.truncate()
         f.write(f"pid {os.getpid()}\n")
         f.flush()
         self._lock = f
 
-    def close(self) -> None:
-        self.db.close()
+    def _unlock(self) -> None:
         if self._lock is not None:
             self._lock.close()
             self._lock = None
+
+    def close(self) -> None:
+        self.db.close()
+        self._unlock()
 
     # ---------------------------------------------------------------- run settings
     def set(self, key: str, value) -> None:

@@ -164,3 +164,83 @@ def test_opensim_export_refuses_a_name_that_leaves_out(tmp_path, capsys, monkeyp
     assert export_main(["--name", "../../evil", "--out", "o", "--duration", "0.01"]) == 2
     assert "--name" in capsys.readouterr().err
     assert list(tmp_path.rglob("*")) == [] and not (tmp_path.parent.parent / "evil.osim").exists()
+
+
+_AT_ONCE = """
+import sys
+from optim.nsga import main  # imported first; then both processes start the run when told to
+print("ready", flush=True)
+sys.stdin.readline()
+sys.exit(main(["--config", sys.argv[1]]))
+"""
+
+
+def _rows(folder: Path) -> list[tuple]:
+    db = sqlite3.connect(str(folder / "store.sqlite"))
+    try:
+        return db.execute("SELECT generation, idx, x, f1, f2, g, status FROM evaluations "
+                          "ORDER BY generation, idx").fetchall()
+    finally:
+        db.close()
+
+
+def two_optimisers_at_once(tmp_path: Path) -> tuple[int, str]:
+    """Two optimisers (seeds 7 and 8) on one out folder, released at the same moment once both
+    have imported everything; asserts that exactly one is refused (exit 2, one line naming the
+    folder and the lock) and that the store is the other one's run, complete and equal to it run
+    alone; returns the winner's seed and the refusal."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    out = tmp_path / "shared"
+    configs = {}
+    for seed in (7, 8):
+        (tmp_path / f"s{seed}").mkdir()
+        configs[seed] = tmp_path / f"s{seed}" / "run.toml"
+        configs[seed].write_text(TINY.replace("seed = 7", f"seed = {seed}").replace('out = "run"', f'out = "{out}"')
+                                 .replace("[budget]", "eval_delay_s = 0.2\n[budget]")
+                                 .replace("generations = 2", "generations = 1"))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    procs = {seed: subprocess.Popen([sys.executable, "-c", _AT_ONCE, str(path)], cwd=ROOT, env=env, text=True,
+                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for seed, path in configs.items()}
+    try:
+        for p in procs.values():
+            assert p.stdout.readline().strip() == "ready", p.stderr.read()
+        for p in procs.values():  # go
+            p.stdin.write("\n")
+            p.stdin.flush()
+        done = {seed: p.communicate(timeout=300) for seed, p in procs.items()}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    codes = {seed: p.returncode for seed, p in procs.items()}
+    assert sorted(codes.values()) == [0, 2], (codes, {s: d[1][-1500:] for s, d in done.items()})
+    winner = next(s for s, c in codes.items() if c == 0)
+    loser = next(s for s, c in codes.items() if c == 2)
+    err = done[loser][1].strip().splitlines()
+    assert len(err) == 1 and str(out) in err[0] and "run.lock" in err[0] and "in use by another run" in err[0], err
+    store = Store(out)
+    try:
+        assert store.get("spec")["stage"]["seed"] == winner and store.get("sessions") == 1
+        assert str(configs[winner]) in store.get("command_1")
+        assert store.count() == 6 and [g["generation"] for g in store.generations()] == [1]
+        assert store.last_checkpoint()[0] == 1
+    finally:
+        store.close()
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    (alone / "run.toml").write_text(configs[winner].read_text().replace(f'out = "{out}"', 'out = "run"'))
+    assert main(["--config", str(alone / "run.toml")]) == 0
+    assert _rows(out) == _rows(alone / "run")
+    return winner, err[0]
+
+
+def test_two_optimisers_started_together_on_one_folder_one_is_refused(tmp_path):
+    two_optimisers_at_once(tmp_path)
+
+
+@pytest.mark.slow
+def test_two_optimisers_started_together_ten_times(tmp_path):
+    winners = [two_optimisers_at_once(tmp_path / f"r{k}")[0] for k in range(10)]
+    print(f"10/10: one refused each time; winners by seed {winners}")
