@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from optim.algorithms import Stage, make_algorithm
-from optim.backends import Backend, make_backend
+from optim.backends import Backend, BackendError, make_backend
 from optim.problem import ProblemSpec, WalkingProblem
 from optim.space import BoundsNarrowed, Scaling, reencode, widened_bounds
 from optim.stopping import StopRules, WalkerLog, is_walker
@@ -255,12 +255,16 @@ def run_stage(stage: Stage, spec: ProblemSpec, folder: str | Path, backends: Bac
         found = WalkerLog()
         rules = StopRules(stage.budget, clock, problem.n_obj, found)
         algorithm.setup(problem, termination=rules, seed=stage.seed, verbose=False)
-        with backends.make(spec) as backend:
-            runner = StoreRunner(backend, store, session, found)
-            problem.elementwise_runner = runner
-            loop = _Loop(stage, algorithm, problem, runner, store, rules, clock, out, on_walker)
-            stop = loop.run(replay_to, ck[1] if ck else None,
-                            {h["generation"]: Scaling.from_json(h) for h in history[1:]}, cube)
+        try:  # BackendError: no scheduler at the address, distributed missing, workers that cannot load
+            with backends.make(spec) as backend:
+                runner = StoreRunner(backend, store, session, found)
+                problem.elementwise_runner = runner
+                loop = _Loop(stage, algorithm, problem, runner, store, rules, clock, out, on_walker)
+                stop = loop.run(replay_to, ck[1] if ck else None,
+                                {h["generation"]: Scaling.from_json(h) for h in history[1:]}, cube)
+        except BackendError as exc:
+            kept = f" ({store.count()} evaluations are stored: --resume continues)" if store.count() else ""
+            raise SearchError(f"{exc}{kept}") from None
         walkers, best_cot, best_r = walker_stats(store)
         opt = algorithm.opt
         best_f = None if opt is None or not len(opt) else [float(v) for v in opt.get("F").min(axis=0)]
