@@ -142,6 +142,29 @@ def participant_field(v, base: Path) -> str | None:
     return v
 
 
+#: the protocols of a Dask scheduler address
+SCHEDULER_PROTOCOLS = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def scheduler_address(v: object, name: str = "scheduler") -> str:
+    """A Dask scheduler address ``protocol://host:port`` (what ``dask scheduler`` prints:
+    protocol in :data:`SCHEDULER_PROTOCOLS`, a host, a port 1-65535); ConfigError naming
+    ``name`` otherwise."""
+    example = "such as 'tcp://127.0.0.1:8786' (the address 'dask scheduler' prints)"
+    if not isinstance(v, str):
+        raise ConfigError(f"{name} = {v!r}: must be a Dask scheduler address (a string) {example}")
+    proto, sep, rest = v.partition("://")
+    host, colon, port = rest.rpartition(":")
+    if not sep or proto not in SCHEDULER_PROTOCOLS:
+        raise ConfigError(f"{name} = {v!r}: must be a Dask scheduler address {example}; protocol one of "
+                          f"{list(SCHEDULER_PROTOCOLS)}")
+    if not colon or not host.strip("[]") or any(c.isspace() or c in "/?#@" for c in host):
+        raise ConfigError(f"{name} = {v!r}: must be a Dask scheduler address {example}: a host and a port")
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise ConfigError(f"{name} = {v!r}: the port must be a number 1-65535, as in 'tcp://127.0.0.1:8786'")
+    return v
+
+
 #: the fields of where evaluations run (:class:`optim.search.BackendConfig`)
 BACKEND_KEYS = ("backend", "workers", "scheduler", "timeout_s", "retries")
 
@@ -156,10 +179,7 @@ def backend_fields(doc: dict) -> dict:
     if "workers" in doc:
         kw["workers"] = int_field("workers", doc["workers"], 1, 4096)
     if "scheduler" in doc:
-        v = doc["scheduler"]
-        if not isinstance(v, str) or "://" not in v:
-            raise ConfigError(f"scheduler = {v!r}: must be a Dask scheduler address such as 'tcp://127.0.0.1:8786'")
-        kw["scheduler"] = v
+        kw["scheduler"] = scheduler_address(doc["scheduler"])
     if kw.get("backend") == "dask" and not kw.get("scheduler"):
         raise ConfigError("scheduler: missing; backend 'dask' needs a scheduler address such as "
                           "'tcp://127.0.0.1:8786'")

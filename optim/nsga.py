@@ -1,6 +1,6 @@
 """The paper's NSGA-II search from a run configuration, persistent and resumable.
 
-    python -m optim.nsga --config run.toml [--resume] [--results DIR]
+    python -m optim.nsga --config run.toml [--resume] [--results DIR] [--scheduler tcp://HOST:PORT]
 
 The configuration (:mod:`optim.config`) describes one NSGA-II stage (:class:`optim.algorithms.Stage`)
 on the paper's problem (:func:`optim.cost.paper_cost`: eq. 12, eq. 14, the staged speed-band
@@ -19,9 +19,10 @@ wall-time budget.  The progress line's "in band" counts the feasible walkers.
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 
 from optim.algorithms import Stage
-from optim.config import ConfigError, RunConfig, load_config
+from optim.config import ConfigError, RunConfig, load_config, scheduler_address
 from optim.cost import paper_cost
 from optim.problem import ProblemSpec, read_param_file
 from optim.search import BackendConfig, SearchError, StageSummary, run_stage
@@ -87,16 +88,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", action="store_true", help="continue the run stored in the configuration's out folder")
     ap.add_argument("--results", default=None,
                     help="after the run, write optimum.json, front.csv, archive.csv, run.json into this folder")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="evaluate on the Dask scheduler at ADDRESS (tcp://host:port, as 'dask scheduler' prints it): "
+                    "backend 'dask', overriding the configuration's backend and scheduler")
 
     def body() -> int:
         args = ap.parse_args(argv)
         input_file("--config", args.config, "configuration TOML file")
         results = None if args.results is None else output_folder("--results", args.results)
+        if args.scheduler is not None:
+            try:
+                scheduler = scheduler_address(args.scheduler, "--scheduler")
+            except ConfigError as exc:
+                raise UsageError(str(exc)) from None
         try:
             cfg = load_config(args.config)
             check_files(cfg)
+            if args.scheduler is not None:
+                cfg = replace(cfg, backend="dask", scheduler=scheduler)
         except ConfigError as exc:
             raise UsageError(f"--config: {exc}") from None
+        if cfg.backend == "dask":  # a scheduler must answer before the run folder is touched
+            from optim.backends import BackendError, probe_scheduler
+
+            try:
+                probe_scheduler(cfg.scheduler)
+            except BackendError as exc:
+                raise UsageError(f"{'--scheduler' if args.scheduler else '--config'}: {exc}") from None
         command = "python -m optim.nsga " + " ".join(argv if argv is not None else sys.argv[1:])
         try:
             run(cfg, resume=args.resume, command=command)

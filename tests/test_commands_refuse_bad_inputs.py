@@ -104,6 +104,8 @@ CASES = [
     ("optim.nsga", ["--config", "nanstart.toml"], "start"),
     ("optim.nsga", ["--config", "good.toml", "--results", "afile.txt"], "--results"),
     ("optim.nsga", [], "--config"),
+    ("optim.nsga", ["--config", "good.toml", "--scheduler", "localhost:8786"], "--scheduler"),
+    ("optim.nsga", ["--config", "good.toml", "--scheduler", "tcp://127.0.0.1:99999"], "--scheduler"),
     ("optim.fit", ["--participant", "nominal", "--out", "o", "--workers", "0"], "--workers"),
     ("optim.fit", ["--participant", "nominal", "--out", "afile.txt"], "--out"),
     ("optim.fit", ["--scenario", "missing.toml", "--out", "o"], "--scenario"),
