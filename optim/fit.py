@@ -3,6 +3,7 @@
     python -m optim.fit --participant my.toml --out DIR            # a participant TOML
     python -m optim.fit --participant WBDS01 --out DIR             # or a shipped name
     python -m optim.fit --scenario fit.toml --out DIR              # stages of your own (optim/scenario.py)
+    python -m optim.fit --participant WBDS01 --out DIR --scheduler tcp://HOST:PORT   # on a Dask cluster
 
 then ``python -m neuromech.simulate --participant my.toml --params DIR/optimum.json`` walks it.
 
@@ -37,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optim.config import ConfigError, participant_field
+from optim.config import ConfigError, participant_field, scheduler_address
 from optim.scenario import Scenario, default_scenario, load_scenario
 from optim.search import SearchError, best_row, fmt_time, run_stage
 
@@ -256,6 +257,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", default=None, help="evaluation processes, 1-1024 (default: all cores)")
     ap.add_argument("--backend", choices=("serial", "processes"), default=None,
                     help="where evaluations run: serial or processes (default: the scenario's, processes)")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="evaluate on the Dask scheduler at ADDRESS (tcp://host:port, as 'dask scheduler' prints it): "
+                    "backend 'dask', overriding the scenario's backend")
 
     def body() -> int:
         args = ap.parse_args(argv)
@@ -264,7 +268,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.scenario is not None:
             input_file("--scenario", args.scenario, "scenario TOML file")
         command = "python -m optim.fit " + " ".join(argv if argv is not None else sys.argv[1:])
+        if args.scheduler is not None and (args.backend is not None or args.workers is not None):
+            raise UsageError("--scheduler: the workers are the Dask scheduler's; give no --backend or --workers")
         try:
+            scheduler = None if args.scheduler is None else scheduler_address(args.scheduler, "--scheduler")
             participant = None if args.participant is None else participant_field(args.participant, Path.cwd())
             if args.scenario:
                 scenario = load_scenario(args.scenario, participant=participant, override=args.participant is not None)
@@ -276,12 +283,21 @@ def main(argv: list[str] | None = None) -> int:
                 b = scenario.backends
                 scenario = replace(scenario, backends=replace(b, backend=args.backend or b.backend,
                                                               workers=workers or b.workers))
+            if scheduler is not None:
+                scenario = replace(scenario, backends=replace(scenario.backends, backend="dask", scheduler=scheduler))
             try:
                 check_body(scenario.participant, scenario.params)
             except ValueError as exc:
                 raise ConfigError(f"participant {scenario.participant}: {exc}") from None
         except ConfigError as exc:
             raise UsageError(str(exc)) from None
+        if scenario.backends.backend == "dask":  # a scheduler must answer before the fit's folder is touched
+            from optim.backends import BackendError, probe_scheduler
+
+            try:
+                probe_scheduler(scenario.backends.scheduler)
+            except BackendError as exc:
+                raise UsageError(f"{'--scheduler' if scheduler else '--scenario'}: {exc}") from None
         warning = tested_range_warning(scenario.participant)
         if warning:
             print(warning, file=sys.stderr)

@@ -219,3 +219,27 @@ def test_a_cma_stage_with_restarts_builds_an_ipop_cma_es_that_restarts_from_the_
     algo = make_algorithm(stage, _Problem(), [np.full(3, 0.5)])
     assert algo.restarts == 3 and algo.restart_from_best is True and algo.incpopsize == 2
     assert stage.as_json()["restarts"] == 3
+
+
+@pytest.mark.slow
+def test_a_fit_on_a_dask_scheduler_equals_the_serial_fit(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    (tmp_path / "serial").mkdir()
+    (tmp_path / "dask").mkdir()
+    serial = _folder(tmp_path / "serial", generations=2)
+    dask = _folder(tmp_path / "dask", generations=2)
+    assert main(["--scenario", str(serial / "fit.toml"), "--out", str(serial / "out")]) in (0, 1)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        assert main(["--scenario", str(dask / "fit.toml"), "--out", str(dask / "out"), "--scheduler",
+                     c.scheduler_address]) in (0, 1)
+        assert "walk-eval" in c.scheduler.task_prefixes  # the evaluations went to the cluster's scheduler
+    def rows(folder: Path) -> list:
+        db = sqlite3.connect(str(folder / "out" / "walk" / "store.sqlite"))
+        try:
+            sql = "SELECT generation, idx, x, objectives FROM evaluations ORDER BY generation, idx"
+            return db.execute(sql).fetchall()
+        finally:
+            db.close()
+
+    assert rows(dask) == rows(serial) and len(rows(dask)) == 1 + 4
+    assert "--scheduler" in json.loads((dask / "out" / "fit.json").read_text())["command"]
