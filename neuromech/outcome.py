@@ -80,6 +80,179 @@ def _fmt(v: float) -> str:
     return f"{v:.6g}"
 
 
+#: state elements with a set of allowed values (contiguous integers), by element-name prefix
+DISCRETE_STATES = {"fsm_ankle_": (1, 2, 3), "fsm_knee_": (1, 2, 3, 4), "fsm_hip_": (1, 2),
+                   "knee_swing_flexed_": (0, 1), "foot_loaded_": (0, 1), "clutch_mode_": (0, 1, 2),
+                   "sliding_": (0, 1)}
+#: state elements that cannot be negative (times by name ending, positive works by prefix) or positive
+NONNEG_SUFFIXES = ("_time_r", "_time_l")
+NONNEG_PREFIXES = ("W_ce_pos_", "W_el_pos_", "W_joint_pos_")
+NONPOS_PREFIXES = ("W_ce_neg_", "W_joint_neg_")
+#: state blocks (by prefix) that accumulate an energy: their rate is a power, at most RUNAWAY_POWER
+ACCUMULATOR_BLOCKS = ("E_met", "W_")
+#: output blocks (by prefix) with a runaway limit on their magnitude: (prefixes, limit, what, unit)
+OUTPUT_LIMITS = ((("vce_",), RUNAWAY_FIBRE_SPEED, "fibre velocity", "m/s"),
+                 (("force_", "grf_"), RUNAWAY_FORCE, "force", "N"),
+                 (("tau_", "lig_"), RUNAWAY_TORQUE, "torque", "N m"),
+                 (("P_met",), RUNAWAY_POWER, "power", "W"),
+                 (("energy",), RUNAWAY_ENERGY, "energy", "J"))
+#: relative margin of the compiled step's accumulator-rate check (:func:`step_checks`) below
+#: RUNAWAY_POWER: the checker's rate is a difference of two states over a difference of two
+#: times, which rounding makes up to ~1e-7 larger than the step's increment over dt
+RATE_MARGIN = 1e-6
+#: relative margin by which :func:`step_checks` narrows the fibre-length range (it divides by
+#: l_opt where the checker multiplies: a few roundings)
+RANGE_MARGIN = 1e-12
+
+
+def fibre_length_range(unit: str, P) -> tuple:
+    """``(lo, hi)``: the fibre lengths (m) of Hill unit ``unit`` that the checks allow, the
+    model's range ``[L_NORM_MIN, L_NORM_MAX] l_opt`` widened by ``_EPS`` (``P`` maps names to
+    numbers or CasADi symbols)."""
+    l_opt = P[f"{unit}_l_opt"]
+    return muscle.L_NORM_MIN * l_opt * (1 - _EPS), muscle.L_NORM_MAX * l_opt * (1 + _EPS)
+
+
+class CheckColumns:
+    """The columns of the state layout ``L`` and the output layout ``Yl`` that each check reads
+    (by block and element name), shared by :class:`SampleChecker` and the compiled step's
+    :func:`step_checks`, so that both check the same elements with the same limits."""
+
+    def __init__(self, L, Yl):
+        xn, yn = L.element_names, Yl.element_names
+        xi = {n: i for i, n in enumerate(xn)}
+        yi = {n: i for i, n in enumerate(yn)}
+        #: (state column, Hill unit) of every fibre length; (output column, state column) of each
+        #: MTU length and its fibre
+        self.lce, self.lmtu = [], []
+        for blk, sl in L.blocks.items():
+            if blk.startswith("lce_"):
+                for k in range(sl.start, sl.stop):
+                    self.lce.append((k, xn[k].split("_")[1]))
+                    ym = yi.get("lmtu_" + xn[k][len("lce_"):])
+                    if ym is not None:
+                        self.lmtu.append((ym, k))
+        self.discrete = []
+        for pre, vals in DISCRETE_STATES.items():
+            cols = [i for n, i in xi.items() if n.startswith(pre)]
+            if cols:
+                self.discrete.append((np.array(cols), np.array(vals, float)))
+        self.nonneg_x = np.array([i for n, i in xi.items() if n.endswith(NONNEG_SUFFIXES)
+                                  or n.startswith(NONNEG_PREFIXES)], int)
+        self.nonpos_x = np.array([i for n, i in xi.items() if n.startswith(NONPOS_PREFIXES)], int)
+        self.act_cols = np.array([k for b, sl in L.blocks.items() if b.startswith("act_")
+                                  for k in range(sl.start, sl.stop)], int)
+        self.acc_cols = np.array([k for b, sl in L.blocks.items() if b.startswith(ACCUMULATOR_BLOCKS)
+                                  for k in range(sl.start, sl.stop)], int)
+        q = L["q"]
+        self.q0 = q.start
+        self.joint_cols = np.arange(q.start + 3, q.stop)
+        self.qd_cols = np.arange(L["qd"].start, L["qd"].stop)
+
+        def ycols(*prefixes):
+            return np.array([k for b, sl in Yl.blocks.items() if b.startswith(prefixes)
+                             for k in range(sl.start, sl.stop)], int)
+
+        self.stim_cols = ycols("stim_")
+        #: (output columns, limit, what, unit) of each runaway limit on a magnitude
+        self.limited = [(ycols(*pre), lim, what, unit) for pre, lim, what, unit in OUTPUT_LIMITS]
+        self.ke_col = yi.get("E_kinetic")
+        #: state columns that the step's non-finite check reads (:func:`step_checks`): the
+        #: coordinates, their rates, the fibre lengths and the newest entry of each delay buffer
+        self.finite_x = np.array([k for b, sl in L.blocks.items() if b in ("q", "qd") or b.startswith("lce_")
+                                  for k in range(sl.start, sl.stop)]
+                                 + [sl.stop - 1 for b, sl in L.blocks.items()
+                                    if b.startswith("buf_") and sl.stop > sl.start],
+                                 int)
+
+
+def step_checks(x, y: dict, increments: dict, P, cfg, dt: float):
+    """The checks of :class:`SampleChecker` as CasADi expressions, for the compiled step
+    (:func:`neuromech.walker.step_check`) to run on every integration step.
+
+    ``x``: the state at step n (an SX vector in :func:`neuromech.walker.state_layout` order);
+    ``y``: its outputs that the step computes anyway, by output element name; ``increments``:
+    each accumulator block's increment (J) over the step n -> n+1, by block name.  Returns
+    ``(blown, fell, runaway_rate)`` (0/1): a blow-up or a fall criterion fails at step n, an
+    accumulator rises faster than ``RUNAWAY_POWER`` over the step (a failure of step n+1).
+
+    The thresholds are the checker's (this module's constants); some checks are supersets,
+    cheaper in code: a sum is non-finite if any element is (or, harmlessly, if it overflows), the
+    magnitudes of an output group are summed before their limit is applied (so are the
+    accumulators' increments), and the rate limit is ``RATE_MARGIN`` low.  The step may thus
+    detect where the checker finds nothing (the runner then clears its flag and goes on), never
+    the other way round, except for what it leaves to the recorded samples and to every step the
+    runner refines:
+
+    * outputs the step does not compute (``P_met_um``, ``P_met_bh``, the ``energy`` block and the
+      centre of mass: ~30 % of the step);
+    * what the step cannot produce from a state that passed, so that the recorded samples see it
+      first: a discrete state other than its allowed values (each is set to a constant or
+      kept), a negative time or positive-work accumulator or a positive negative-work one (each
+      adds ``dt``, ``fmax(., 0)`` or ``fmin(., 0)``), an activation or a stimulation outside
+      [0, 1] (the stimulation is clipped to ``[prestim, 1]``, also for NaN, and the activation
+      relaxes towards it), a non-finite soleus feedback (from the checked buffers), and a
+      non-finite state that none of ``q``, ``qd``, ``lce_*`` and the buffers' newest entries
+      (the non-finite check) shows: the older buffer entries were the newest once, the
+      accumulators' increments are checked, the clutch locks, anchors and GRF peaks follow from
+      joint angles, contact points and ground forces, the rest are counters and flags;
+    * ``P_met_kr``, which is ``E_met_kr``'s rate (the rate check covers it).
+    """
+    import casadi as ca
+
+    from neuromech.walker import output_layout, state_layout
+
+    L, Yl = state_layout(cfg), output_layout()
+    g = CheckColumns(L, Yl)
+    yi = {n: i for i, n in enumerate(Yl.element_names)}
+    ycol = {yi[n]: v for n, v in y.items()}
+
+    def total(vals, absolute=True):
+        vals = [ca.fabs(v) for v in vals] if absolute else list(vals)
+        return sum(vals[1:], vals[0])
+
+    def beyond(value, lim):
+        """``value > lim``, or ``value`` NaN."""
+        return ca.logic_not(value <= lim)
+
+    blown = [beyond(ca.fabs(total([x[int(k)] for k in g.finite_x], absolute=False)), ca.inf)]
+    # fibre lengths: l_ce / l_opt (the muscle model's own l_norm) inside the checker's range,
+    # narrowed by RANGE_MARGIN, so that rounding cannot let a length the checker refuses pass
+    l_norm = ca.vertcat(*(x[k] / P[f"{unit}_l_opt"] for k, unit in g.lce))
+    blown += [ca.mmin(l_norm) < muscle.L_NORM_MIN * (1 - _EPS) * (1 + RANGE_MARGIN),
+              ca.mmax(l_norm) > muscle.L_NORM_MAX * (1 + _EPS) * (1 - RANGE_MARGIN)]
+    qd = [ca.fabs(x[int(k)]) for k in g.qd_cols]
+    joints = [ca.fabs(x[int(k)]) for k in g.joint_cols]
+    blown += [ca.mmax(ca.vertcat(*qd)) > RUNAWAY_SPEED, ca.mmax(ca.vertcat(*joints)) > RUNAWAY_JOINT_ANGLE]
+    stand = standing_hip_height(P)
+    hip = x[g.q0 + 1]
+    blown.append(hip > RUNAWAY_HEIGHT_FACTOR * stand)
+    lmtu = [(ycol[ym], x[k]) for ym, k in g.lmtu if ym in ycol]
+    if lmtu:
+        blown += [ca.mmin(ca.vertcat(*(m for m, _ in lmtu))) <= 0,
+                  ca.mmin(ca.vertcat(*(m - lc for m, lc in lmtu))) < 0]
+    for cols, lim, _, _ in g.limited:
+        have = [ycol[int(k)] for k in cols if int(k) in ycol and not Yl.element_names[int(k)].startswith("P_met")]
+        if have:
+            blown.append(beyond(total(have), lim))
+    fell = ca.logic_or(hip < FALL_HIP_FRACTION * stand, ca.fabs(x[g.q0 + 2]) > FALL_PITCH)
+    parts = []
+    for blk, inc in increments.items():
+        n = inc.numel()
+        vals = [inc[i] for i in range(n)]
+        if (blk + "_").startswith(NONNEG_PREFIXES):
+            parts.append(total(vals, absolute=False))           # fmax(., 0) increments
+        elif (blk + "_").startswith(NONPOS_PREFIXES):
+            parts.append(-total(vals, absolute=False))          # fmin(., 0) increments
+        else:
+            parts.append(total(vals))
+    rate = beyond(total(parts, absolute=False), RUNAWAY_POWER * (1 - RATE_MARGIN) * dt) if parts else ca.SX(0)
+    out = blown[0]
+    for c in blown[1:]:
+        out = ca.logic_or(out, c)
+    return out, fell, rate
+
+
 class SampleChecker:
     """Checks rows of recorded states ``X`` and outputs ``Y`` of one run (see module doc).
 
@@ -96,56 +269,20 @@ class SampleChecker:
         P = dict(zip(PARAM_NAMES, np.asarray(p, float).tolist()))
         self.stand = float(standing_hip_height(P))
         self.dt = cfg.dt
-        xi = {n: i for i, n in enumerate(self.x_names)}
-        yi = {n: i for i, n in enumerate(self.y_names)}
+        g = CheckColumns(self.L, self.Yl)
         # fibre lengths and their range; MTU lengths and the matching fibre
-        self.lce_cols, self.lce_lo, self.lce_hi, self.lmtu_cols, self.lmtu_lce = [], [], [], [], []
-        for blk, sl in self.L.blocks.items():
-            if blk.startswith("lce_"):
-                for k in range(sl.start, sl.stop):
-                    unit = self.x_names[k].split("_")[1]
-                    l_opt = P[f"{unit}_l_opt"]
-                    self.lce_cols.append(k)
-                    self.lce_lo.append(muscle.L_NORM_MIN * l_opt * (1 - _EPS))
-                    self.lce_hi.append(muscle.L_NORM_MAX * l_opt * (1 + _EPS))
-                    ym = yi.get("lmtu_" + self.x_names[k][len("lce_"):])
-                    if ym is not None:
-                        self.lmtu_cols.append(ym)
-                        self.lmtu_lce.append(k)
-        self.lce_lo, self.lce_hi = np.array(self.lce_lo), np.array(self.lce_hi)
-        # state blocks with a set of allowed values, by element-name prefix
-        allowed = {"fsm_ankle_": (1, 2, 3), "fsm_knee_": (1, 2, 3, 4), "fsm_hip_": (1, 2),
-                   "knee_swing_flexed_": (0, 1), "foot_loaded_": (0, 1), "clutch_mode_": (0, 1, 2),
-                   "sliding_": (0, 1)}
-        self.discrete = []
-        for pre, vals in allowed.items():
-            cols = [i for n, i in xi.items() if n.startswith(pre)]
-            if cols:
-                self.discrete.append((np.array(cols), np.array(vals, float)))
-        self.nonneg_x = np.array([i for n, i in xi.items()
-                                  if n.endswith(("_time_r", "_time_l")) or n.startswith(("W_ce_pos_", "W_el_pos_",
-                                                                                        "W_joint_pos_"))], int)
-        self.nonpos_x = np.array([i for n, i in xi.items() if n.startswith(("W_ce_neg_", "W_joint_neg_"))], int)
-        self.act_cols = np.array([k for b, sl in self.L.blocks.items() if b.startswith("act_")
-                                  for k in range(sl.start, sl.stop)], int)
-        self.acc_cols = np.array([k for b, sl in self.L.blocks.items() if b.startswith(("E_met", "W_"))
-                                  for k in range(sl.start, sl.stop)], int)
-        q = self.L["q"]
-        self.q0 = q.start
-        self.joint_cols = np.arange(q.start + 3, q.stop)
-        self.qd_cols = np.arange(self.L["qd"].start, self.L["qd"].stop)
-
-        def ycols(*prefixes):
-            return np.array([k for b, sl in self.Yl.blocks.items() if b.startswith(prefixes)
-                             for k in range(sl.start, sl.stop)], int)
-
-        self.stim_cols = ycols("stim_")
-        self.vce_cols = ycols("vce_")
-        self.force_cols = ycols("force_", "grf_")
-        self.torque_cols = ycols("tau_", "lig_")
-        self.power_cols = ycols("P_met")
-        self.energy_cols = ycols("energy")
-        self.ke_col = yi.get("E_kinetic")
+        self.lce_cols = [k for k, _ in g.lce]
+        ranges = [fibre_length_range(unit, P) for _, unit in g.lce]
+        self.lce_lo, self.lce_hi = np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
+        self.lmtu_cols, self.lmtu_lce = [y for y, _ in g.lmtu], [x for _, x in g.lmtu]
+        self.discrete = g.discrete
+        self.nonneg_x, self.nonpos_x, self.act_cols, self.acc_cols = g.nonneg_x, g.nonpos_x, g.act_cols, g.acc_cols
+        self.q0, self.joint_cols, self.qd_cols = g.q0, g.joint_cols, g.qd_cols
+        self.stim_cols = g.stim_cols
+        self.vce_cols, self.force_cols, self.torque_cols, self.power_cols, self.energy_cols = (
+            cols for cols, *_ in g.limited)
+        self.limited = g.limited
+        self.ke_col = g.ke_col
 
     # -- helpers ---------------------------------------------------------------------
     def _names(self, which: str):
@@ -222,11 +359,7 @@ class SampleChecker:
                 tendon = Lm - X[:, self.lmtu_lce]
                 elementwise(8, B, "y", self.lmtu_cols, tendon < 0,
                             lambda nm, v, j: f"negative tendon length: {nm} = {_fmt(v)} m is shorter than its fibre")
-            for cols, lim, what, unit in ((self.vce_cols, RUNAWAY_FIBRE_SPEED, "fibre velocity", "m/s"),
-                                          (self.force_cols, RUNAWAY_FORCE, "force", "N"),
-                                          (self.torque_cols, RUNAWAY_TORQUE, "torque", "N m"),
-                                          (self.power_cols, RUNAWAY_POWER, "power", "W"),
-                                          (self.energy_cols, RUNAWAY_ENERGY, "energy", "J")):
+            for cols, lim, what, unit in self.limited:
                 if cols.size:
                     elementwise(9, B, "y", cols, np.abs(Y[:, cols]) > lim,
                                 lambda nm, v, j, what=what, unit=unit, lim=lim:

@@ -50,7 +50,7 @@ import casadi as ca
 from eom.derive import CONTACT_FORCES, COORDINATES, N_Q
 from eom.functions import body_functions, spd_solve
 from eom.params import N_BODY_PARAMS, total_mass
-from neuromech import clutch, contact, delay, environment, fsm, metabolics, mtu, muscle, reflex
+from neuromech import clutch, contact, delay, environment, fsm, metabolics, mtu, muscle, outcome, reflex
 from neuromech.checks import check_config_fields
 from neuromech.layout import Layout
 from neuromech.params import N_PARAMS, PARAM_NAMES
@@ -165,6 +165,9 @@ def state_layout(cfg: SimConfig) -> Layout:
     joints = [f"{j}_{leg}" for leg in LEGS for j in ("hip", "knee", "ankle")]
     L.add("W_joint_pos", 6, "J", [f"W_joint_pos_{n}" for n in joints])
     L.add("W_joint_neg", 6, "J", [f"W_joint_neg_{n}" for n in joints])
+    # appended last, so that every earlier column keeps its index
+    L.add("heel_strikes", len(LEGS), "-", [f"heel_strikes_{leg}" for leg in LEGS])
+    L.add("check", 2, ["-", "s"], ["check_flag", "check_time"])
     return L
 
 
@@ -705,48 +708,90 @@ def next_state(T: Terms):
     # the recorded samples by the trapezoid rule (neuromech.metrics)
     kr = metabolic_powers(T, ("kr",)).kr
     mech = mechanical_powers(T, q1)
-    new["E_met_kr"] = S["E_met_kr"] + dt * ca.vertcat(*kr)
     ce, el, joint = ca.vertcat(*mech.ce), ca.vertcat(*mech.el), ca.vertcat(*mech.joint)
-    new["W_ce_pos"] = S["W_ce_pos"] + dt * ca.fmax(ce, 0)
-    new["W_ce_neg"] = S["W_ce_neg"] + dt * ca.fmin(ce, 0)
-    new["W_clutch_fibre"] = S["W_clutch_fibre"] + dt * ca.vertcat(*mech.clutch_fibre)
-    new["W_other"] = S["W_other"] + dt * ca.vertcat(*other_powers(T, qd1))
-    new["W_el_pos"] = S["W_el_pos"] + dt * ca.fmax(el, 0)
-    new["W_joint_pos"] = S["W_joint_pos"] + dt * ca.fmax(joint, 0)
-    new["W_joint_neg"] = S["W_joint_neg"] + dt * ca.fmin(joint, 0)
+    inc = {"E_met_kr": dt * ca.vertcat(*kr), "W_ce_pos": dt * ca.fmax(ce, 0), "W_ce_neg": dt * ca.fmin(ce, 0),
+           "W_clutch_fibre": dt * ca.vertcat(*mech.clutch_fibre), "W_other": dt * ca.vertcat(*other_powers(T, qd1)),
+           "W_el_pos": dt * ca.fmax(el, 0), "W_joint_pos": dt * ca.fmax(joint, 0),
+           "W_joint_neg": dt * ca.fmin(joint, 0)}
+    for k, v in inc.items():
+        new[k] = S[k] + v
+    # the model's own heel strikes, counted every step (a record misses those between samples)
+    new["heel_strikes"] = S["heel_strikes"] + ca.vertcat(*(T.legs[leg].events.heel_strike for leg in LEGS))
+    new["check"] = step_check(T, inc, new["time"])
     return ca.vertcat(*[new[k] for k in L.blocks])
 
 
-def outputs(T: Terms):
-    """The recorded outputs at step n (:func:`output_layout`)."""
-    body = body_functions()
-    P, pb = T.P, T.pb
-    q, qd = T.S["q"], T.S["qd"]
-    ke, pe = body["energy"](q, qd, pb)
-    com, comv = body["body_com"](q, qd, pb)
+def step_check(T: Terms, increments: dict, time1):
+    """The ``check`` block at step n+1: ``(check_flag, check_time)``, ``(0, 0)`` until a step fails
+    a check of :class:`neuromech.outcome.SampleChecker` (:func:`neuromech.outcome.step_checks`:
+    the state at step n, the outputs the step computes, the accumulators' rates over the step),
+    then the first failure's flag (1: a blow-up criterion, 2: a fall) and time (s, the state's
+    clock), kept from then on.  The runner reads it after each chunk to find the step where a
+    run failed between recorded samples (:func:`neuromech.runner.simulate`)."""
+    from neuromech.outcome import ACCUMULATOR_BLOCKS
+
+    L = state_layout(T.cfg)
+    x = ca.vertcat(*[T.S[k] for k in L.blocks])
+    if set(increments) != {k for k in L.blocks if k.startswith(ACCUMULATOR_BLOCKS)}:
+        raise AssertionError("step_check: every accumulator block needs its increment")
+    blown, fell, rate = outcome.step_checks(x, output_elements(T, costly=False), increments, T.P, T.cfg, T.cfg.dt)
+    flag0, time0 = T.S["check"][0], T.S["check"][1]
+    flag = ca.if_else(blown, 1.0, ca.if_else(fell, 2.0, ca.if_else(rate, 1.0, 0.0)))
+    when = ca.if_else(ca.logic_or(blown, fell), T.S["time"][0], time1[0])
+    done = flag0 != 0
+    return ca.vertcat(ca.if_else(done, flag0, flag), ca.if_else(done, time0, ca.if_else(flag != 0, when, 0.0)))
+
+
+def output_elements(T: Terms, costly: bool = True) -> dict:
+    """The recorded outputs at step n by element name, in :func:`output_layout` order; with
+    ``costly=False`` only the joint torques, ground forces and the units' forces, stimulations,
+    fibre velocities, MTU lengths and ligament torques, which the step computes anyway (for its
+    checks, :func:`step_check`)."""
+    P = T.P
     el = 0.0
-    y = []
+    y = {}
     for leg in LEGS:
-        y.append(ca.vertcat(*T.legs[leg].tau))
+        y[f"tau_{leg}"] = T.legs[leg].tau
     for leg in LEGS:
-        y.append(ca.vertcat(*[v for pt in POINTS for v in (T.points[f"{pt}_{leg}"].fx, T.points[f"{pt}_{leg}"].fy)]))
+        y[f"grf_{leg}"] = [v for pt in POINTS for v in (T.points[f"{pt}_{leg}"].fx, T.points[f"{pt}_{leg}"].fy)]
     for leg in LEGS:
         lg = T.legs[leg]
-        y.append(ca.vertcat(*[lg.hill[u.name].force if u.kind == "hill" else lg.clutch[u.name].force
-                              for u in mtu.UNITS]))
-        y.append(ca.vertcat(*[getattr(lg.controls.stim, u.name) for u in mtu.HILL]))
-        y.append(ca.vertcat(*[lg.hill[u.name].v_fibre for u in mtu.HILL]))
-        y.append(ca.vertcat(*[lg.hill[u.name].l_mtu for u in mtu.HILL]))
-        y.append(ca.vertcat(*lg.controls.feedback))
-        y.append(lg.ligament)
+        y[f"force_{leg}"] = [lg.hill[u.name].force if u.kind == "hill" else lg.clutch[u.name].force
+                             for u in mtu.UNITS]
+        y[f"stim_{leg}"] = [getattr(lg.controls.stim, u.name) for u in mtu.HILL]
+        y[f"vce_{leg}"] = [lg.hill[u.name].v_fibre for u in mtu.HILL]
+        y[f"lmtu_{leg}"] = [lg.hill[u.name].l_mtu for u in mtu.HILL]
+        if costly:
+            y[f"apf_fb_{leg}"] = list(lg.controls.feedback)
+        y[f"lig_{leg}"] = [lg.ligament]
         for u in mtu.HILL:
             el = el + 0.5 * lg.hill[u.name].force ** 2 / P[f"{u.name}_k"]
         for u in mtu.CLUTCH:
             el = el + 0.5 * lg.clutch[u.name].force ** 2 / P[f"{u.name}_k"]
         el = el + 0.5 * lg.ligament ** 2 / P["lig_k"]
+    Y = output_layout()
+    out = {}
+    for blk, vals in y.items():
+        out.update(zip(Y.element_names[Y[blk]], vals))
+    if not costly:
+        return out
+    body = body_functions()
+    q, qd = T.S["q"], T.S["qd"]
+    ke, pe = body["energy"](q, qd, T.pb)
+    com, comv = body["body_com"](q, qd, T.pb)
     met = metabolic_powers(T)
-    y += [ca.vertcat(*met.kr), met.um, met.bh, ca.vertcat(ke, pe, el), ca.vertcat(com, comv)]
-    return ca.vertcat(*y)
+    out.update(zip(Y.element_names[Y["P_met_kr"]], met.kr))
+    out["P_met_um"], out["P_met_bh"] = met.um, met.bh
+    out.update(zip(Y.element_names[Y["energy"]], (ke, pe, el)))
+    out.update(zip(Y.element_names[Y["com"]], (com[0], com[1], comv[0], comv[1])))
+    if list(out) != Y.element_names:
+        raise AssertionError("output_elements: not in output_layout order")
+    return out
+
+
+def outputs(T: Terms):
+    """The recorded outputs at step n (:func:`output_layout`)."""
+    return ca.vertcat(*output_elements(T).values())
 
 
 @lru_cache(maxsize=8)
@@ -830,7 +875,7 @@ def chunk_functions(cfg: SimConfig) -> dict[str, ca.Function]:
 _HERE = Path(__file__).parent
 WALKER_SOURCES = tuple(_HERE / f for f in (
     "walker.py", "params.py", "muscle.py", "clutch.py", "contact.py", "delay.py", "fsm.py", "reflex.py",
-    "metabolics.py", "mtu.py", "layout.py", "environment.py")) + tuple(
+    "metabolics.py", "mtu.py", "layout.py", "environment.py", "outcome.py")) + tuple(
     Path(__file__).parent.parent / "eom" / f for f in ("derive.py", "params.py", "sym2casadi.py", "functions.py",
                                                        "compile.py"))
 
