@@ -1,15 +1,20 @@
 """Run the compiled walker: the result type, the initial state, chunked simulation with outcome
 checks and records.
 
-``simulate(p, duration)`` runs compiled chunks (:func:`neuromech.walker.load_walker`) and
-checks every recorded sample, each state block and output by name
-(:class:`neuromech.outcome.SampleChecker`), trimmed to the requested duration: a non-finite or
-physically impossible value ends the run as ``blew_up``, a hip lower than
-``FALL_HIP_FRACTION`` of its standing height or |HAT pitch| beyond ``FALL_PITCH`` as
-``fell``; the failing sample is then refined to the integration step where it happens.  An
-initial state that fails :func:`neuromech.outcome.check_initial_state` ends it as
-``infeasible_start``, a wall-clock ``timeout`` as ``timed_out``.  Every run ends with a
-:class:`SimResult` holding its :class:`Status`, a human-readable cause and its time; none raises.
+``simulate(p, duration)`` runs compiled chunks (:func:`neuromech.walker.load_walker`), trimmed
+to the requested duration, and checks every integration step: a non-finite or physically
+impossible value ends the run as ``blew_up``, a hip lower than ``FALL_HIP_FRACTION`` of its
+standing height or |HAT pitch| beyond ``FALL_PITCH`` as ``fell``.  The compiled step runs the
+checks itself on every step (:func:`neuromech.walker.step_check`, a flag in the state); after
+each chunk the runner reads the flags of its samples and checks the samples by name
+(:class:`neuromech.outcome.SampleChecker`), and the first sample interval where either says a
+check failed is stepped through one step at a time from the sample before it, each step checked
+by the SampleChecker (``_refine``): the run ends at the first failing step, with its status and
+cause.  So the status, its time and its cause do not depend on the recording interval
+(``SimConfig.substeps``, ``--record-every``).  An initial state that fails
+:func:`neuromech.outcome.check_initial_state` ends it as ``infeasible_start``, a wall-clock
+``timeout`` as ``timed_out``.  Every run ends with a :class:`SimResult` holding its
+:class:`Status`, a human-readable cause and its time; none raises.
 
 Measures of a result: :mod:`neuromech.metrics`; files: :mod:`neuromech.writers`; plots:
 :mod:`neuromech.plots`; the command line: :mod:`neuromech.simulate`.
@@ -264,7 +269,8 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
     """Simulate ``duration`` seconds (or until the run falls or blows up) with parameters ``p``.
 
     ``x0``: initial state (default :func:`initial_state`, checked for isometric muscle
-    equilibrium; a given ``x0`` is checked for finite, physical values only); ``timeout``:
+    equilibrium; a given ``x0`` is checked for finite, physical values only, and its ``check``
+    block, the step's failure flag, is cleared); ``timeout``:
     wall-clock limit in seconds (checked between chunks; ``None`` = none); ``perturbations``:
     pushes on the trunk, a ground profile, a slope (:class:`neuromech.environment.Perturbations`,
     or a ``Push``, a list of them, a ``Ground``), run by the walker compiled with the
@@ -319,6 +325,9 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
     t_start = _time.monotonic()  # the wall-clock limit counts the simulation, not the build
     rec = cfg.record_dt
     n_total = int(math.floor(duration / rec + 1e-9))  # samples on the grid inside the duration
+    check = L["check"]
+    x = x.copy()
+    x[check] = 0.0  # the step's check flag (walker.step_check) starts clear, also for a given x0
     records.append(np.zeros(1), x[None], y[None])
     status, cause, done = Status.COMPLETED, "completed", 0
     t_prev = 0.0
@@ -332,16 +341,26 @@ def simulate(p: np.ndarray, duration: float = 20.0, cfg: SimConfig | None = None
             m = min(cfg.n_record, n_total - done)
             Xc, Yc = Xc[:m], Yc[:m]
             tc = (done + 1 + np.arange(m)) * rec
+            # the first sample that fails a check, and the first whose flag says a step before it
+            # (after the previous sample) failed one: the run fails in the interval ending there
             v = checker.first(tc, Xc, Yc, t_prev=t_prev, x_prev=x)
-            if v is not None:
-                i = v.index
+            flagged = np.flatnonzero(Xc[:, check.start] != 0)
+            at = [k for k in (None if v is None else v.index, int(flagged[0]) if flagged.size else None)
+                  if k is not None]
+            if at:
+                i = min(at)
                 x_before, t_before = (Xc[i - 1], tc[i - 1]) if i > 0 else (x, t_prev)
-                records.append(tc[:i], Xc[:i], Yc[:i])
                 ref = _refine(fns, p, checker, x_before, t_before, cfg.substeps, cfg.dt, env=env)
-                tv, xv, yv, v = ref if ref is not None else (tc[i], Xc[i], Yc[i], v)
-                records.append(np.array([tv]), xv[None], yv[None])
-                status, cause = v.status, v.cause
-                break
+                if ref is not None or (v is not None and v.index == i):
+                    records.append(tc[:i], Xc[:i], Yc[:i])
+                    tv, xv, yv, v = ref if ref is not None else (tc[i], Xc[i], Yc[i], v)
+                    records.append(np.array([tv]), xv[None], yv[None])
+                    status, cause = v.status, v.cause
+                    break
+                # the step flagged what the checker, step by step, does not confirm (its checks are
+                # a superset): clear the flag and go on from that sample
+                Xc[i, check] = 0.0
+                Xc, Yc, tc, m = Xc[:i + 1], Yc[:i + 1], tc[:i + 1], i + 1
             records.append(tc, Xc, Yc)
             x, t_prev, done = Xc[-1], tc[-1], done + m
         else:
@@ -384,17 +403,19 @@ def _refine(fns, p, checker: SampleChecker, x, t0: float, n_steps: int, dt: floa
             env: tuple = ()):
     """Step from state ``x`` at ``t0`` one integration step at a time (at most ``n_steps``),
     checking each: ``(t, x, y, Violation)`` of the first failing step; with ``keep_last``
-    the last step's ``(t, x, y, None)`` if none fails; else None.  Accumulator rates are taken
-    from ``x``, the last recorded sample, so the records show what the check saw."""
+    the last step's ``(t, x, y, None)`` if none fails; else None.  Every step is checked on its
+    own, the accumulators' rates over that step included, so what it finds does not depend on
+    where the recorded samples lie."""
     step, outputs = fns["step"], fns["outputs"]
-    xn = x
+    xp, tp = x, t0
     for k in range(1, n_steps + 1):
-        xn = np.array(step(xn, p, *env), float).ravel()
+        xn = np.array(step(xp, p, *env), float).ravel()
         yn = np.array(outputs(xn, p, *env), float).ravel()
         tk = t0 + k * dt
-        v = checker.first(np.array([tk]), xn[None], yn[None], t_prev=t0, x_prev=x)
+        v = checker.first(np.array([tk]), xn[None], yn[None], t_prev=tp, x_prev=xp)
         if v is not None:
             return tk, xn, yn, v
         if k == n_steps and keep_last:
             return tk, xn, yn, None
+        xp, tp = xn, tk
     return None
