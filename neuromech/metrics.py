@@ -4,7 +4,9 @@ reference data, energetics (Table III, efficiencies, recovery, soleus feedback),
 :func:`summarize`, the JSON-ready summary of all of them.
 
 Gait events come from the recorded ground forces (:func:`neuromech.gait.detect_events`
-with the model's load threshold).  Steady state: when at least five right heel strikes exist,
+with the load threshold :data:`EVENT_LOAD_BW`); the summary's heel-strike counts are the model's own events,
+counted by the compiled step on every step (:func:`heel_strike_count`), whatever the recording
+interval.  Steady state: when at least five right heel strikes exist,
 the first two are skipped (:func:`analysed_strides`).  R (eq. 14) compares the right leg's
 stride-averaged curves with Winter (1991) for angles and GRF and with Dorschky et al. (2019)
 P01 for joint moments (model torque tau = -extensor moment, see :mod:`neuromech.reference_data`).
@@ -34,7 +36,7 @@ if TYPE_CHECKING:
 
 __all__ = ["EVENT_LOAD_BW", "MET_MODELS", "MIN_COT_DISTANCE", "MIN_SWING", "analysed_strides", "body_mass",
            "body_weight", "correlations", "cost_of_transport", "energetics", "energy_balance", "gait_events",
-           "HUMAN_MEASURES", "human_measures", "json_ready",
+           "HUMAN_MEASURES", "heel_strike_count", "human_measures", "json_ready",
            "metabolic_energy", "steps", "summarize", "touchdowns", "unit_powers", "valid_part"]
 
 #: metabolic model -> (state accumulator integrated every step, or recorded power output)
@@ -80,6 +82,16 @@ def touchdowns(res: SimResult, min_swing: float = MIN_SWING, load_bw: float = EV
     """``(time, leg)`` of every heel strike of either foot (see :func:`gait_events`), sorted."""
     ev = gait_events(res, min_swing, load_bw)
     return sorted((float(t), leg) for leg, e in ev.items() for t in e.heel_strike)
+
+
+def heel_strike_count(res: SimResult, leg: str) -> int:
+    """Heel strikes of ``leg`` ("r" or "l") between the first and the last record of ``res``:
+    the model's own events (its state machines' heel strikes, :func:`neuromech.fsm.foot_contact`),
+    counted by the compiled step on every step (the state's ``heel_strikes_<leg>``), so the
+    count does not depend on the recording interval, as events found in the recorded GRFs
+    (:func:`gait_events`) do."""
+    c = res.x(f"heel_strikes_{leg}")
+    return int(round(float(c[-1] - c[0]))) if len(c) and np.all(np.isfinite(c[[0, -1]])) else 0
 
 
 def analysed_strides(heel_strikes: np.ndarray) -> np.ndarray:
@@ -178,7 +190,7 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
     out["distance_m"] = float(x[-1] - x[0])
     ev = section("gait_events", lambda: gait_events(v))
     hs_r, hs_l = (np.empty(0), np.empty(0)) if ev is None else (ev["r"].heel_strike, ev["l"].heel_strike)
-    out.update(heel_strikes_right=len(hs_r), heel_strikes_left=len(hs_l))
+    out.update(heel_strikes_right=heel_strike_count(res, "r"), heel_strikes_left=heel_strike_count(res, "l"))
     strides = analysed_strides(hs_r)
     gs = section("gait", lambda: gait.gait_summary(v.t, x, strides, hs_l)) if len(strides) >= 2 else None
     if gs is not None:
