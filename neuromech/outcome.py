@@ -215,7 +215,7 @@ def step_checks(x, y: dict, increments: dict, P, cfg, dt: float):
         """``value > lim``, or ``value`` NaN."""
         return ca.logic_not(value <= lim)
 
-    blown = [beyond(ca.fabs(total([x[int(k)] for k in g.finite_x], absolute=False)), ca.inf)]
+    blown = [ca.logic_not(ca.fabs(total([x[int(k)] for k in g.finite_x], absolute=False)) < ca.inf)]  # inf, NaN
     # fibre lengths: l_ce / l_opt (the muscle model's own l_norm) inside the checker's range,
     # narrowed by RANGE_MARGIN, so that rounding cannot let a length the checker refuses pass
     l_norm = ca.vertcat(*(x[k] / P[f"{unit}_l_opt"] for k, unit in g.lce))

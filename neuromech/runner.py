@@ -404,14 +404,15 @@ def _refine(fns, p, checker: SampleChecker, x, t0: float, n_steps: int, dt: floa
     """Step from state ``x`` at ``t0`` one integration step at a time (at most ``n_steps``),
     checking each: ``(t, x, y, Violation)`` of the first failing step; with ``keep_last``
     the last step's ``(t, x, y, None)`` if none fails; else None.  Every step is checked on its
-    own, the accumulators' rates over that step included, so what it finds does not depend on
-    where the recorded samples lie."""
+    own, the accumulators' rates over that step included, and its time is its step index x ``dt``
+    (``t0`` is on a step), so what it finds does not depend on where the recorded samples lie."""
     step, outputs = fns["step"], fns["outputs"]
+    n0 = round(t0 / dt)  # the step index of t0: a step's time is its index x dt, whatever the records
     xp, tp = x, t0
     for k in range(1, n_steps + 1):
         xn = np.array(step(xp, p, *env), float).ravel()
         yn = np.array(outputs(xn, p, *env), float).ravel()
-        tk = t0 + k * dt
+        tk = (n0 + k) * dt
         v = checker.first(np.array([tk]), xn[None], yn[None], t_prev=tp, x_prev=xp)
         if v is not None:
             return tk, xn, yn, v
