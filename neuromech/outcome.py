@@ -2,8 +2,8 @@
 
 :class:`Status` is the outcome of :func:`neuromech.runner.simulate`:
 
-* ``completed``: the run reached its duration with every recorded state and output finite
-  and physical (see below);
+* ``completed``: the run reached its duration with every state and output finite and
+  physical (see below);
 * ``fell``: the hip dropped below :data:`FALL_HIP_FRACTION` of its standing height or the
   HAT pitched beyond :data:`FALL_PITCH`;
 * ``blew_up``: a state or output became non-finite or physically impossible: a fibre length
@@ -16,8 +16,13 @@
   isometric equilibrium (:func:`check_initial_state`);
 * ``timed_out``: the wall-clock limit given to ``simulate`` ran out.
 
-:class:`SampleChecker` finds the first recorded sample that fails a check (blow-ups rank
-before falls at the same sample); the caller refines it to the integration step.
+:class:`SampleChecker` finds the first of some rows of states and outputs (recorded samples,
+or single steps) that fails a check (blow-ups rank before falls at the same row).
+:func:`step_checks` is the same checks as CasADi expressions, which the compiled step runs on
+every integration step (:func:`neuromech.walker.step_check`, a flag in the state), so that a
+failure between recorded samples is seen; the runner then finds its step with the
+SampleChecker, one step at a time (:func:`neuromech.runner.simulate`).  Both read their columns
+from :class:`CheckColumns` and their limits from the constants below.
 """
 
 from __future__ import annotations
