@@ -50,7 +50,7 @@ import casadi as ca
 from eom.derive import CONTACT_FORCES, COORDINATES, N_Q
 from eom.functions import body_functions, spd_solve
 from eom.params import N_BODY_PARAMS, total_mass
-from neuromech import clutch, contact, delay, environment, fsm, metabolics, mtu, muscle, outcome, reflex
+from neuromech import clutch, contact, criteria, delay, environment, fsm, metabolics, mtu, muscle, reflex
 from neuromech.checks import check_config_fields
 from neuromech.layout import Layout
 from neuromech.params import N_PARAMS, PARAM_NAMES
@@ -723,18 +723,19 @@ def next_state(T: Terms):
 
 def step_check(T: Terms, increments: dict, time1):
     """The ``check`` block at step n+1: ``(check_flag, check_time)``, ``(0, 0)`` until a step fails
-    a check of :class:`neuromech.outcome.SampleChecker` (:func:`neuromech.outcome.step_checks`:
+    a check of :class:`neuromech.outcome.SampleChecker` (:func:`neuromech.criteria.step_checks`:
     the state at step n, the outputs the step computes, the accumulators' rates over the step),
     then the first failure's flag (1: a blow-up criterion, 2: a fall) and time (s, the state's
     clock), kept from then on.  The runner reads it after each chunk to find the step where a
     run failed between recorded samples (:func:`neuromech.runner.simulate`)."""
-    from neuromech.outcome import ACCUMULATOR_BLOCKS
+    from neuromech.criteria import ACCUMULATOR_BLOCKS
 
     L = state_layout(T.cfg)
     x = ca.vertcat(*[T.S[k] for k in L.blocks])
     if set(increments) != {k for k in L.blocks if k.startswith(ACCUMULATOR_BLOCKS)}:
         raise AssertionError("step_check: every accumulator block needs its increment")
-    blown, fell, rate = outcome.step_checks(x, output_elements(T, costly=False), increments, T.P, T.cfg, T.cfg.dt)
+    blown, fell, rate = criteria.step_checks(x, output_elements(T, costly=False), increments, T.P, L,
+                                             output_layout(), T.cfg.dt)
     flag0, time0 = T.S["check"][0], T.S["check"][1]
     flag = ca.if_else(blown, 1.0, ca.if_else(fell, 2.0, ca.if_else(rate, 1.0, 0.0)))
     when = ca.if_else(ca.logic_or(blown, fell), T.S["time"][0], time1[0])
@@ -875,7 +876,7 @@ def chunk_functions(cfg: SimConfig) -> dict[str, ca.Function]:
 _HERE = Path(__file__).parent
 WALKER_SOURCES = tuple(_HERE / f for f in (
     "walker.py", "params.py", "muscle.py", "clutch.py", "contact.py", "delay.py", "fsm.py", "reflex.py",
-    "metabolics.py", "mtu.py", "layout.py", "environment.py", "outcome.py")) + tuple(
+    "metabolics.py", "mtu.py", "layout.py", "environment.py", "criteria.py")) + tuple(
     Path(__file__).parent.parent / "eom" / f for f in ("derive.py", "params.py", "sym2casadi.py", "functions.py",
                                                        "compile.py"))
 
