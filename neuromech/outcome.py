@@ -2,8 +2,8 @@
 
 :class:`Status` is the outcome of :func:`neuromech.runner.simulate`:
 
-* ``completed``: the run reached its duration with every recorded state and output finite
-  and physical (see below);
+* ``completed``: the run reached its duration with every state and output finite and
+  physical (see below);
 * ``fell``: the hip dropped below :data:`FALL_HIP_FRACTION` of its standing height or the
   HAT pitched beyond :data:`FALL_PITCH`;
 * ``blew_up``: a state or output became non-finite or physically impossible: a fibre length
@@ -16,8 +16,14 @@
   isometric equilibrium (:func:`check_initial_state`);
 * ``timed_out``: the wall-clock limit given to ``simulate`` ran out.
 
-:class:`SampleChecker` finds the first recorded sample that fails a check (blow-ups rank
-before falls at the same sample); the caller refines it to the integration step.
+:class:`SampleChecker` finds the first of some rows of states and outputs (recorded samples,
+or single steps) that fails a check (blow-ups rank before falls at the same row).
+:func:`neuromech.criteria.step_checks` is the same checks as CasADi expressions, which the
+compiled step runs on every integration step (:func:`neuromech.walker.step_check`, a flag in the
+state), so that a failure between recorded samples is seen; the runner then finds its step with
+the SampleChecker, one step at a time (:func:`neuromech.runner.simulate`).  Both read their
+columns from :class:`neuromech.criteria.CheckColumns` and their limits from the constants of
+:mod:`neuromech.criteria` (importable from here too).
 """
 
 from __future__ import annotations
@@ -31,6 +37,21 @@ import numpy as np
 from eom.params import standing_hip_height
 from neuromech import mtu, muscle
 from neuromech.checks import check_config_fields
+from neuromech.criteria import (  # noqa: F401 - the limits stay importable from here
+    EPS,
+    FALL_HIP_FRACTION,
+    FALL_PITCH,
+    RUNAWAY_ENERGY,
+    RUNAWAY_FIBRE_SPEED,
+    RUNAWAY_FORCE,
+    RUNAWAY_HEIGHT_FACTOR,
+    RUNAWAY_JOINT_ANGLE,
+    RUNAWAY_POWER,
+    RUNAWAY_SPEED,
+    RUNAWAY_TORQUE,
+    CheckColumns,
+    fibre_length_range,
+)
 from neuromech.params import PARAM_NAMES
 
 
@@ -46,25 +67,10 @@ class Status(StrEnum):
 
 STATUSES: tuple[str, ...] = tuple(s.value for s in Status)
 
-FALL_HIP_FRACTION = 0.6
-FALL_PITCH = math.radians(60.0)
-#: |generalized velocity| (m/s or rad/s) beyond which a run has blown up
-RUNAWAY_SPEED = 50.0
-#: |joint angle| (rad) beyond which a joint has turned over (physically impossible)
-RUNAWAY_JOINT_ANGLE = math.pi
-#: hip height (multiples of the standing hip height) beyond which the body has been launched
-RUNAWAY_HEIGHT_FACTOR = 5.0
-#: |fibre velocity| (m/s): 100 x the fastest maximum shortening velocity the bounds allow
-RUNAWAY_FIBRE_SPEED = 1.5e3
-#: |force| (N) of a unit or a contact point, |torque| (N m), |power| (W), |energy| (J)
-RUNAWAY_FORCE = 1e7
-RUNAWAY_TORQUE = 1e6
-RUNAWAY_POWER = 1e7
-RUNAWAY_ENERGY = 1e8
+#: slack on range checks of floating-point states (relative, or absolute for 0/1 bounds)
+_EPS = EPS
 #: a muscle starts in isometric equilibrium if |v_ce| <= this x v_max l_opt
 EQUILIBRIUM_TOL = 1e-3
-#: slack on range checks of floating-point states (relative, or absolute for 0/1 bounds)
-_EPS = 1e-9
 
 
 @dataclass(frozen=True)
@@ -96,56 +102,20 @@ class SampleChecker:
         P = dict(zip(PARAM_NAMES, np.asarray(p, float).tolist()))
         self.stand = float(standing_hip_height(P))
         self.dt = cfg.dt
-        xi = {n: i for i, n in enumerate(self.x_names)}
-        yi = {n: i for i, n in enumerate(self.y_names)}
+        g = CheckColumns(self.L, self.Yl)
         # fibre lengths and their range; MTU lengths and the matching fibre
-        self.lce_cols, self.lce_lo, self.lce_hi, self.lmtu_cols, self.lmtu_lce = [], [], [], [], []
-        for blk, sl in self.L.blocks.items():
-            if blk.startswith("lce_"):
-                for k in range(sl.start, sl.stop):
-                    unit = self.x_names[k].split("_")[1]
-                    l_opt = P[f"{unit}_l_opt"]
-                    self.lce_cols.append(k)
-                    self.lce_lo.append(muscle.L_NORM_MIN * l_opt * (1 - _EPS))
-                    self.lce_hi.append(muscle.L_NORM_MAX * l_opt * (1 + _EPS))
-                    ym = yi.get("lmtu_" + self.x_names[k][len("lce_"):])
-                    if ym is not None:
-                        self.lmtu_cols.append(ym)
-                        self.lmtu_lce.append(k)
-        self.lce_lo, self.lce_hi = np.array(self.lce_lo), np.array(self.lce_hi)
-        # state blocks with a set of allowed values, by element-name prefix
-        allowed = {"fsm_ankle_": (1, 2, 3), "fsm_knee_": (1, 2, 3, 4), "fsm_hip_": (1, 2),
-                   "knee_swing_flexed_": (0, 1), "foot_loaded_": (0, 1), "clutch_mode_": (0, 1, 2),
-                   "sliding_": (0, 1)}
-        self.discrete = []
-        for pre, vals in allowed.items():
-            cols = [i for n, i in xi.items() if n.startswith(pre)]
-            if cols:
-                self.discrete.append((np.array(cols), np.array(vals, float)))
-        self.nonneg_x = np.array([i for n, i in xi.items()
-                                  if n.endswith(("_time_r", "_time_l")) or n.startswith(("W_ce_pos_", "W_el_pos_",
-                                                                                        "W_joint_pos_"))], int)
-        self.nonpos_x = np.array([i for n, i in xi.items() if n.startswith(("W_ce_neg_", "W_joint_neg_"))], int)
-        self.act_cols = np.array([k for b, sl in self.L.blocks.items() if b.startswith("act_")
-                                  for k in range(sl.start, sl.stop)], int)
-        self.acc_cols = np.array([k for b, sl in self.L.blocks.items() if b.startswith(("E_met", "W_"))
-                                  for k in range(sl.start, sl.stop)], int)
-        q = self.L["q"]
-        self.q0 = q.start
-        self.joint_cols = np.arange(q.start + 3, q.stop)
-        self.qd_cols = np.arange(self.L["qd"].start, self.L["qd"].stop)
-
-        def ycols(*prefixes):
-            return np.array([k for b, sl in self.Yl.blocks.items() if b.startswith(prefixes)
-                             for k in range(sl.start, sl.stop)], int)
-
-        self.stim_cols = ycols("stim_")
-        self.vce_cols = ycols("vce_")
-        self.force_cols = ycols("force_", "grf_")
-        self.torque_cols = ycols("tau_", "lig_")
-        self.power_cols = ycols("P_met")
-        self.energy_cols = ycols("energy")
-        self.ke_col = yi.get("E_kinetic")
+        self.lce_cols = [k for k, _ in g.lce]
+        ranges = [fibre_length_range(unit, P) for _, unit in g.lce]
+        self.lce_lo, self.lce_hi = np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
+        self.lmtu_cols, self.lmtu_lce = [y for y, _ in g.lmtu], [x for _, x in g.lmtu]
+        self.discrete = g.discrete
+        self.nonneg_x, self.nonpos_x, self.act_cols, self.acc_cols = g.nonneg_x, g.nonpos_x, g.act_cols, g.acc_cols
+        self.q0, self.joint_cols, self.qd_cols = g.q0, g.joint_cols, g.qd_cols
+        self.stim_cols = g.stim_cols
+        self.vce_cols, self.force_cols, self.torque_cols, self.power_cols, self.energy_cols = (
+            cols for cols, *_ in g.limited)
+        self.limited = g.limited
+        self.ke_col = g.ke_col
 
     # -- helpers ---------------------------------------------------------------------
     def _names(self, which: str):
@@ -222,11 +192,7 @@ class SampleChecker:
                 tendon = Lm - X[:, self.lmtu_lce]
                 elementwise(8, B, "y", self.lmtu_cols, tendon < 0,
                             lambda nm, v, j: f"negative tendon length: {nm} = {_fmt(v)} m is shorter than its fibre")
-            for cols, lim, what, unit in ((self.vce_cols, RUNAWAY_FIBRE_SPEED, "fibre velocity", "m/s"),
-                                          (self.force_cols, RUNAWAY_FORCE, "force", "N"),
-                                          (self.torque_cols, RUNAWAY_TORQUE, "torque", "N m"),
-                                          (self.power_cols, RUNAWAY_POWER, "power", "W"),
-                                          (self.energy_cols, RUNAWAY_ENERGY, "energy", "J")):
+            for cols, lim, what, unit in self.limited:
                 if cols.size:
                     elementwise(9, B, "y", cols, np.abs(Y[:, cols]) > lim,
                                 lambda nm, v, j, what=what, unit=unit, lim=lim:
