@@ -203,8 +203,9 @@ def fig6_energy(model: Mapping[str, gait.CycleStats], path, title: str | None = 
 def fig3_cot_r(panels: Sequence[tuple], path, human_cot: tuple[float, float] | None = HUMAN_COT_BAND,
                title: str | None = None) -> Path:
     """Fig. 3: COT against mean R for the walkers in the speed band, one panel per
-    participant.  ``panels``: ``(participant, cot (n,), mean_R (n,), optimum_index)`` each
-    (index None: no optimum marked); ``human_cot``: the human COT band shaded (J/(N m))."""
+    participant.  ``panels``: ``(participant, cot (n,), mean_R (n,), optimum_index[, (cot, R)])``
+    each (index None: no optimum marked; the optional pair: the optimum re-simulated, drawn as an
+    open circle); ``human_cot``: the human COT band shaded (J/(N m))."""
     plt = pyplot()
     n = len(panels)
     if n == 0:
@@ -212,7 +213,8 @@ def fig3_cot_r(panels: Sequence[tuple], path, human_cot: tuple[float, float] | N
     cols = min(n, 3)
     rows = -(-n // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False)
-    for ax, (who, cot, r, opt) in zip(axes.flat, panels):
+    for ax, (who, cot, r, opt, *more) in zip(axes.flat, panels):
+        resim = more[0] if more else None
         cot, r = np.asarray(cot, float), np.asarray(r, float)
         if cot.shape != r.shape:
             raise ValueError(f"participant {who}: {cot.shape} COT values for {r.shape} R values")
@@ -222,6 +224,9 @@ def fig3_cot_r(panels: Sequence[tuple], path, human_cot: tuple[float, float] | N
         if opt is not None:
             ax.scatter([r[opt]], [cot[opt]], s=90, marker="*", color="tab:red", zorder=3,
                        label=f"optimum (COT {cot[opt]:.3f}, R {r[opt]:.2f})")
+        if resim is not None:
+            ax.scatter([resim[1]], [resim[0]], s=70, marker="o", facecolors="none", edgecolors="tab:red", zorder=3,
+                       label=f"re-simulated (COT {resim[0]:.3f}, R {resim[1]:.2f})")
         ax.set_title(f"participant {who}", fontsize=10)
         ax.set_xlabel("mean R")
         ax.set_ylabel("COT (J/(N m))")

@@ -10,14 +10,17 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.common import Study, number, placeholder_png, script_main
+from studies.common import Study, dig, number, placeholder_png, script_main
 
 NAME = "fig3"
 TITLE = "Fig. 3: COT against mean R of the band walkers"
 
 
 def panel(e) -> tuple[tuple | None, str]:
-    """``((participant label, cot, r, optimum index), note)`` from the committed archive."""
+    """``((participant label, cot, r, optimum index, re-simulated optimum), note)`` from the
+    committed archive: the archive's COTs are those the search recorded (before the session-5
+    energetics fix: fibre velocity of the force-velocity rule, start force for a step's work), the
+    re-simulated optimum's ``(cot, mean R)`` today's (None if it cannot be computed)."""
     if e.archive is None:
         return None, e.file_notes.get("archive.csv") or e.reason or "no archive.csv"
     rows = [r for r in e.archive if number(r.get("cot_krishnaswamy2011")) is not None
@@ -35,8 +38,16 @@ def panel(e) -> tuple[tuple | None, str]:
             note += "; the optimum of run.json is not in archive.csv"
     else:
         note += "; no optimum in run.json" if e.run is not None else "; no run.json"
+    resim = None
+    if opt is not None and e.walks:  # the optimum re-simulated with today's walker and energetics
+        c = number(dig(e.summary, "cot_J_per_N_m", "krishnaswamy2011"))
+        rs = [number(dig(e.summary, "R", f"angle_{j}")) for j in ("ankle", "knee", "hip")]
+        if c is not None and None not in rs:
+            resim = (c, float(np.mean(rs)))
+            note += (f"; optimum COT {cot[opt]:.3f} as the search recorded it, {c:.3f} re-simulated today "
+                     f"(R {r[opt]:.3f}, {resim[1]:.3f})")
     label = e.name if rows else f"{e.name} (no band walkers)"
-    return (label, cot, r, opt), note
+    return (label, cot, r, opt, resim), note
 
 
 def build(study: Study, out: Path) -> list[Path]:
@@ -56,7 +67,8 @@ def build(study: Study, out: Path) -> list[Path]:
     txt.write_text("\n".join(lines) + "\n", encoding="utf-8")
     if not panels:
         return [placeholder_png(path, TITLE + ": no participant has an archive.csv", lines), txt]
-    title = "Fig. 3: COT (Krishnaswamy, eq. 13) against mean R of the walkers in the speed band"
+    title = ("Fig. 3: COT (Krishnaswamy, eq. 13) against mean R of the walkers in the speed band\n"
+             "(COTs as the searches recorded them; the open circle: the optimum re-simulated today)")
     if missing:
         title += f"\nno archive.csv: {', '.join(missing)} (fig3.txt says why)"
     fig3_cot_r(panels, path, title=title)

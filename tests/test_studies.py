@@ -263,13 +263,16 @@ def test_fig3_from_the_archive(study_run):
     study = Study(results, PARTICIPANTS, duration=DURATION, log=None)
     e = Entry("nominal", results / "nominal")
     study.read_files(e)                       # files only, no simulation
-    (label, cot, r, opt), note = panel(e)
+    (label, cot, r, opt, resim), note = panel(e)
     assert label == "nominal" and cot.size == r.size == 6 and opt == 4     # run.json's optimum = archive row 4
+    assert resim is None                                                    # files only: nothing re-simulated
     with (results / "nominal" / "archive.csv").open() as fh:
         arch = list(csv.DictReader(fh))
     assert cot[opt] == pytest.approx(float(arch[4]["cot_krishnaswamy2011"]))
     txt = (out / "fig3.txt").read_text()
     assert "nominal: 6 band walkers" in txt and "WBDS04: no results folder" in txt
+    line = next(ln for ln in txt.splitlines() if ln.startswith("nominal:"))
+    assert f"optimum COT {cot[opt]:.3f} as the search recorded it" in line and "re-simulated today" in line
     assert "WBDS05" in txt and "archive.csv missing" in txt
 
 
