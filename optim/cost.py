@@ -136,6 +136,9 @@ class Cost:
         d = asdict(self)
         if d["reference"] is None:  # the shipped data: stored as before the field existed
             del d["reference"]
+        for t in d["trials"]:  # level ground: stored as before the ground field existed
+            if not t["ground"]:
+                del t["ground"]
         return d
 
     @classmethod

@@ -218,7 +218,8 @@ class Trial:
     or None for the problem's own participant; ``speed``: the initial forward speed (m/s) of
     :func:`neuromech.runner.initial_state`, or None for the simulator's checked default start;
     ``dt``: the step (s); ``duration``: simulated time (s), None for the cost's; ``pushes``:
-    ``(at, duration, fx, fy)`` pushes on the trunk (s, s, N, N) and ``slope_deg`` a uniform slope
+    ``(at, duration, fx, fy)`` pushes on the trunk (s, s, N, N), ``slope_deg`` a uniform slope and
+    ``ground`` the ``(x, height)`` knots (m, m) of a ground profile, e.g. a step
     (:mod:`neuromech.environment`), so a cost can count the falls of perturbed runs as the paper
     counts falls (issue 18).  Records are kept every :data:`RECORD_DT` whatever the step."""
 
@@ -228,17 +229,20 @@ class Trial:
     duration: float | None = None
     pushes: tuple[tuple[float, float, float, float], ...] = ()
     slope_deg: float = 0.0
+    ground: tuple[tuple[float, float], ...] = ()
 
-    def __post_init__(self) -> None:  # pushes as tuples (a JSON round trip gives lists)
+    def __post_init__(self) -> None:  # pushes and knots as tuples (a JSON round trip gives lists)
         object.__setattr__(self, "pushes", tuple(tuple(float(v) for v in u) for u in self.pushes))
+        object.__setattr__(self, "ground", tuple(tuple(float(v) for v in u) for u in self.ground))
 
     def perturbations(self):
         """The trial's :class:`neuromech.environment.Perturbations`, or None on quiet level ground."""
-        if not self.pushes and self.slope_deg == 0.0:
+        if not self.pushes and self.slope_deg == 0.0 and not self.ground:
             return None
-        from neuromech.environment import Perturbations, Push
+        from neuromech.environment import Ground, Perturbations, Push
 
-        return Perturbations(pushes=tuple(Push(*u) for u in self.pushes), slope_deg=self.slope_deg)
+        ground = Ground(*zip(*self.ground)) if self.ground else None
+        return Perturbations(pushes=tuple(Push(*u) for u in self.pushes), ground=ground, slope_deg=self.slope_deg)
 
     def config(self):
         """The :class:`neuromech.walker.SimConfig` of the trial."""

@@ -27,7 +27,8 @@ relative to the file)::
     stride_s = "none"             # the shape penalty's stride range [lo, hi] (s), or "none"
     trials = [{speed = 1.25}, {speed = 1.4}, {speed = 1.3, dt = 0.00025}, {duration = 40.0}]
     # a trial may also be perturbed: push = [[at, duration, fx(, fy)], ...] (s, s, N, N) on the
-    # trunk, slope_deg = 2.0 (neuromech.environment): e.g. {push = [[8.0, 0.1, 100.0]]}
+    # trunk, slope_deg = 2.0, ground = [[x, height], ...] knots (m; e.g. a 2-cm step at 8 m:
+    # [[8.0, 0.0], [8.01, 0.02]]) (neuromech.environment): e.g. {push = [[8.0, 0.1, 100.0]]}
     perturb = {sigma = 0.01, n = 2, weight = 0.5}   # optional robustness to the parameters
     [[stage.objectives]]          # one objective: named, weighted terms (optim/terms.py)
     walk = {band = 5.0, cot = 0.1, one_minus_r = 2.0, mechanism = 1.0, shape = 1.0}
@@ -100,7 +101,7 @@ STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "
               "stride_s", "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight",
               "mechanism_weights", "shape_weights", "budget", "design", "reference")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
-TRIAL_KEYS = ("body", "speed", "dt", "duration", "push", "slope_deg")
+TRIAL_KEYS = ("body", "speed", "dt", "duration", "push", "slope_deg", "ground")
 #: a stage's budget where its table does not say (NSGA-II: the paper's stall rule; CMA-ES, whose
 #: best improves in steps: 50 generations without a better design)
 DEFAULT_BUDGETS = {"nsga2": Budget(), "cma": Budget(stall_generations=50)}
@@ -164,6 +165,13 @@ def _pushes(v, where: str) -> tuple[tuple[float, float, float, float], ...]:
                  for i, u in enumerate(v))
 
 
+def _knots(v, where: str) -> tuple[tuple[float, float], ...]:
+    """``[[x, height], ...]`` (m, m) of a ground profile."""
+    if not isinstance(v, list) or not all(isinstance(u, list) and len(u) == 2 for u in v):
+        raise ScenarioError(f"{where} = {v!r}: must be a list of [x, height] knots (m, m)")
+    return tuple(tuple(number_field(f"{where}[{i}]", x, -1e4, 1e4) for x in u) for i, u in enumerate(v))
+
+
 def _trials(v, base: Path, where: str) -> tuple[Trial, ...]:
     if not isinstance(v, list) or not v or not all(isinstance(t, dict) for t in v):
         raise ScenarioError(f"{where} = {v!r}: must be a non-empty list of tables with fields {list(TRIAL_KEYS)}")
@@ -186,6 +194,8 @@ def _trials(v, base: Path, where: str) -> tuple[Trial, ...]:
             kw["pushes"] = _pushes(t["push"], f"{w}.push")
         if "slope_deg" in t:
             kw["slope_deg"] = number_field(f"{w}.slope_deg", t["slope_deg"], -30.0, 30.0)
+        if "ground" in t:
+            kw["ground"] = _knots(t["ground"], f"{w}.ground")
         trial = Trial(**kw)
         try:
             trial.perturbations()

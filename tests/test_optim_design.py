@@ -95,3 +95,37 @@ def test_a_bad_push_in_a_scenario_is_refused_by_name():
     with pytest.raises(ScenarioError, match="push"):
         parse_stage({"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}],
                      "trials": [{"push": [[-1.0, 0.1, 100.0]]}]}, None, 0)
+
+
+def test_a_trial_on_a_stepped_ground_counts_its_fall_and_level_ground_is_stored_as_before():
+    """A ground profile as a trial (issue 18: steps and bumps as search conditions): a 30-cm
+    step up in the walker's path makes it fall; a level-ground cost's stored JSON has no
+    ``ground`` field, so runs stored before it existed resume."""
+    from neuromech.params import TUNED
+    from optim.cost import walk_search_cost
+
+    st = parse_stage({"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}],
+                      "trials": [{"speed": 1.3, "duration": 4.0},
+                                 {"speed": 1.3, "duration": 4.0, "ground": [[2.0, 0.0], [2.01, 0.3]]}]}, None, 0)
+    flat, stepped = st.cost.trials
+    assert stepped.ground == ((2.0, 0.0), (2.01, 0.3)) and stepped.perturbations().ground.height == (0.0, 0.3)
+    assert flat.perturbations() is None
+    spec = ProblemSpec(cost=walk_search_cost())
+    x = WalkingProblem(spec).encode_params(dict(TUNED))
+    plain, step = (context(spec).run(x, t) for t in st.cost.trials)
+    assert plain.completed and not step.completed
+    assert [("ground" in t) for t in st.cost.as_json()["trials"]] == [False, True]
+    assert type(st.cost).from_json(st.cost.as_json()) == st.cost
+
+
+@pytest.mark.parametrize("ground, words", [
+    ([[2.0, 0.0], [1.0, 0.1]], "not monotonic"),
+    ([[2.0, 0.0]], "knots"),
+    ([[0.1, 0.0], [0.5, 0.05]], "must be 0"),
+    ([[2.0, 0.0, 1.0]], "[x, height]"),
+])
+def test_a_bad_ground_profile_in_a_trial_is_refused_by_name(ground, words):
+    with pytest.raises(ScenarioError, match=r"trials\[0\]") as e:
+        parse_stage({"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}],
+                     "trials": [{"ground": ground}]}, None, 0)
+    assert words in str(e.value)
