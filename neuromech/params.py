@@ -212,6 +212,11 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
     # --- control: ankle in swing (low-gain PD torque) ------------------------------------
     _p("ankle_Kp", "N m/rad", "swing ankle PD stiffness", 5.0, 0.0, 50.0,
        "assumed; gain bound 0-50 N m/rad (the paper's 0-5 is for dimensionless gains)", True),
+    _p("ankle_swing_tau", "s", "swing ankle reference: relaxes from the toe-off angle to ankle_ref with this time "
+       "constant (0: ankle_ref from toe off)", 0.0, 0.0, 0.5,
+       "ours (issue 15): Winter 1991's swing ankle dorsiflexes from about -20 deg at toe off (62 %) to 0 by "
+       "mid swing (~75 %, a time constant of ~0.05-0.1 s); Endo & Herr's PD holds ankle_ref from toe off, which "
+       "snaps the foot up and costs the ankle angle's R; nominal 0 keeps the walkers found before"),
     _p("ankle_Kd", "N m s/rad", "swing ankle PD damping", 0.5, 0.0, 10.0, "assumed"),
     _p("ankle_ref", "rad", "swing ankle reference angle (dorsiflexion +)", 0.0, -0.6, 0.3,
        "assumed; bounds inside the ankle's soft limits (-40 to +20 deg)", True),

@@ -59,9 +59,21 @@ def thigh_swing(thigh_d, thigh_rate_d, ref, P, pitch_d=None, hf_lce_d=None):
     return P["hip_S0_swing"] + ca.fmax(0.0, -u), P["hip_S0_swing"] + flex + lean + length
 
 
-def ankle_swing_torque(angle, rate, P):
-    """Low-gain PD ankle torque (N m, dorsiflexion +) holding ``ankle_ref`` in swing."""
-    return P["ankle_Kp"] * (P["ankle_ref"] - angle) - P["ankle_Kd"] * rate
+def ankle_swing_torque(angle, rate, P, ref=None):
+    """Low-gain PD ankle torque (N m, dorsiflexion +) holding ``ref`` (rad; default
+    ``ankle_ref``) in swing."""
+    return P["ankle_Kp"] * ((P["ankle_ref"] if ref is None else ref) - angle) - P["ankle_Kd"] * rate
+
+
+def ankle_swing_reference(ref, angle, swing, dt: float, P):
+    """The swing ankle PD's reference at the next step (rad): in stance the ankle angle itself;
+    in swing it relaxes from the toe-off angle towards ``ankle_ref`` with time constant
+    ``ankle_swing_tau`` (s; exact exponential step), so the foot dorsiflexes over early swing as
+    in human gait instead of being snapped to ``ankle_ref`` at toe off.  ``ankle_swing_tau`` = 0:
+    Endo & Herr's constant reference (the PD then uses ``ankle_ref`` directly)."""
+    tau = ca.fmax(P["ankle_swing_tau"], 1e-9)
+    relaxed = P["ankle_ref"] + (ref - P["ankle_ref"]) * ca.exp(-dt / tau)
+    return ca.if_else(swing, relaxed, angle)
 
 
 def hip_ligament_torque(hip, P):

@@ -187,6 +187,7 @@ def initial_state(p: np.ndarray, cfg: SimConfig, speed: float = 1.3, stride_time
                 x[L[f"buf_apf_l_{leg}"]] = lce[-1]
         x[L[f"lce_{leg}"]], x[L[f"act_{leg}"]] = lce, act
         x[L[f"buf_hf_l_{leg}"]] = lce[[u.name for u in mtu.HILL].index("HF")]  # steady length history
+        x[L["ankle_swref"].start + li] = ang[2]  # the swing ankle reference starts at the ankle angle
         # the trailing leg's gastrocnemius (knee state 2) is engaged, locked where it stands
         if leg == "l":
             k = [u.name for u in mtu.CLUTCH].index("AKP")

@@ -169,6 +169,9 @@ def state_layout(cfg: SimConfig) -> Layout:
     # appended last, so that every earlier column keeps its index
     L.add("heel_strikes", len(LEGS), "-", [f"heel_strikes_{leg}" for leg in LEGS])
     L.add("check", 2, ["-", "s"], ["check_flag", "check_time"])
+    # the swing ankle PD's reference (rad): the ankle angle in stance, relaxing from the toe-off
+    # angle to ankle_ref with time constant ankle_swing_tau in swing (reflex.ankle_swing_reference)
+    L.add("ankle_swref", len(LEGS), "rad", [f"ankle_swing_ref_{leg}" for leg in LEGS])
     return L
 
 
@@ -520,7 +523,9 @@ def terms(x, p, cfg: SimConfig, e=None) -> Terms:
         for j, name in enumerate(JOINTS):
             qi = LEG_Q[leg].start + j
             D[qi, qi] = D[qi, qi] + limits[name].c + cfg.dt * limits[name].k
-        t_pd = ca.if_else(fsm.in_state(sm.ankle, fsm.Ankle.SWING), reflex.ankle_swing_torque(ang[2], rate[2], P), 0.0)
+        ref_pd = ca.if_else(P["ankle_swing_tau"] > 0.0, S["ankle_swref"][LEGS.index(leg)], P["ankle_ref"])
+        t_pd = ca.if_else(fsm.in_state(sm.ankle, fsm.Ankle.SWING),
+                          reflex.ankle_swing_torque(ang[2], rate[2], P, ref_pd), 0.0)
         heel, ball = points[f"heel_{leg}"], points[f"ball_{leg}"]
         leg_load = ca.fmin(1.0, (heel.fy + ball.fy) / weight)
         ctl = controls(leg, sm, hill["APF"], hill["HF"], ang[0], rate[0], pitch, pitch_rate, pitch_d, pitch_rate_d,
@@ -734,6 +739,10 @@ def next_state(T: Terms):
         for sig, value in (("apf_F", apf.force), ("apf_v", apf.v_ce), ("apf_l", apf.lce), ("thigh", ctl.thigh),
                            ("thigh_rate", ctl.thigh_rate), ("hf_l", lg.hill["HF"].lce)):
             new[f"buf_{sig}_{leg}"] = delay.push(S[f"buf_{sig}_{leg}"], value)
+    new["ankle_swref"] = ca.vertcat(*(
+        reflex.ankle_swing_reference(S["ankle_swref"][i], q[LEG_Q[leg]][2],
+                                     fsm.in_state(T.legs[leg].machines.ankle, fsm.Ankle.SWING), dt, P)
+        for i, leg in enumerate(LEGS)))
     new["buf_pitch"] = delay.push(S["buf_pitch"], T.pitch)
     new["buf_pitch_rate"] = delay.push(S["buf_pitch_rate"], T.pitch_rate)
     new["time"] = S["time"] + dt

@@ -1,0 +1,43 @@
+"""The controller laws of :mod:`neuromech.reflex` in isolation: the swing ankle reference's
+exponential relaxation and the foot-placement term (issue 15), against hand computations."""
+
+import math
+
+import casadi as ca
+import pytest
+
+from neuromech import reflex
+from neuromech.params import PARAM_NAMES, nominal_params
+
+
+def _P(**over) -> dict:
+    P = dict(zip(PARAM_NAMES, nominal_params().tolist()))
+    P.update(over)
+    return P
+
+
+def _num(v) -> float:
+    return float(ca.DM(v))
+
+
+def test_the_swing_ankle_reference_follows_the_ankle_in_stance_and_relaxes_to_ankle_ref_in_swing():
+    P = _P(ankle_ref=-0.05, ankle_swing_tau=0.1)
+    assert _num(reflex.ankle_swing_reference(0.3, -0.2, 0.0, 5e-4, P)) == -0.2       # stance: the angle
+    r, dt = -0.3, 5e-4                                                                   # toe off at -0.3 rad
+    for _ in range(200):                                                                 # 0.1 s = one tau
+        r = _num(reflex.ankle_swing_reference(r, 0.0, 1.0, dt, P))
+    assert r == pytest.approx(-0.05 + (-0.3 + 0.05) * math.exp(-1.0), rel=1e-12)
+    assert _num(reflex.ankle_swing_torque(-0.3, 0.0, P, r)) == pytest.approx(P["ankle_Kp"] * (r + 0.3))
+    assert _num(reflex.ankle_swing_torque(-0.3, 0.0, P)) == pytest.approx(P["ankle_Kp"] * (-0.05 + 0.3))
+
+
+def test_the_late_swing_reference_and_foot_placement_are_off_at_their_nominal_values():
+    from neuromech import walker
+
+    P = _P()
+    assert P["swing_late_dref"] == 0.0 and P["swing_fp_kv"] == 0.0 and P["swing_fp_kd"] == 0.0
+    assert P["ankle_swing_tau"] == 0.0
+    fp = walker.foot_placement([1.0, 0.9], [2.0, 0.0], 0.5, P)
+    assert _num(fp) == 0.0
+    fp = walker.foot_placement([1.0, 0.9], [1.5, 0.0], 0.6, _P(swing_fp_kv=0.3, swing_fp_kd=0.2, swing_fp_v0=1.3))
+    assert _num(fp) == pytest.approx(0.3 * 0.2 + 0.2 * 0.4)
