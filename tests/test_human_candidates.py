@@ -52,3 +52,45 @@ def test_the_human_candidate_walks_60_s_in_the_band_and_at_the_half_step():
     k = t >= 20.0
     assert long.completed and 1.2 <= (x[-1] - x[k][0]) / (t[-1] - t[k][0]) <= 1.35
     assert simulate(p, 20.0, SimConfig(dt=2.5e-4, substeps=20)).completed
+
+
+ROBUST = CANDIDATE.with_name("nominal_robust.json")
+
+
+@pytest.fixture(scope="module")
+def robust_walk():
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+
+    return simulate(load_params(ROBUST, None), 20.0)
+
+
+def test_the_robust_candidate_meets_the_angle_grf_trunk_and_hip_work_targets(robust_walk):
+    """Session 6's robust candidate (``nominal_robust.json``): the targets of issue 15 it meets
+    (mean R of the angles, heel strike, trunk, hip angle, hip work, energy budget); COT and ankle
+    work it does not yet (its README)."""
+    res = robust_walk
+    assert res.completed
+    s = metrics.summarize(res)
+    assert 1.2 <= s["speed_m_s"] <= 1.35
+    assert sum(s["R"][f"angle_{j}"] for j in ("hip", "knee", "ankle")) / 3 >= 0.95
+    m = M.human_measures_of(res, 5.0)
+    assert m["peak_grf_bw"] <= 1.5 and m["pitch_abs_deg"] <= 6.0
+    assert s["human"]["hip_work_pos_J_per_kg"] <= 0.25
+    assert abs(s["human"]["hip_mean_minus_winter_deg"]) <= 5.0
+    assert abs(s["energy_balance"]["residual_fraction"]) < 0.01 and s["energy_balance"]["fibre_net_J_per_stride"] > 0
+
+
+def test_the_robust_candidate_survives_more_parameter_noise_than_the_first():
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+    from studies.perturbations import noisy_parameters
+
+    def survivors(path):
+        p = load_params(path, None)
+        return sum(simulate(q, 20.0).completed for q in noisy_parameters(p, 24, 0.01))
+
+    first, robust = survivors(CANDIDATE), survivors(ROBUST)
+    assert robust >= first + 4, (first, robust)  # measured: 3 and 9 of 24
+    p = load_params(ROBUST, None)
+    assert simulate(p, 60.0).completed
