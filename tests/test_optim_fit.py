@@ -243,3 +243,13 @@ def test_a_fit_on_a_dask_scheduler_equals_the_serial_fit(tmp_path: Path) -> None
 
     assert rows(dask) == rows(serial) and len(rows(dask)) == 1 + 4
     assert "--scheduler" in json.loads((dask / "out" / "fit.json").read_text())["command"]
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "optim" / "scenarios").glob("*.toml")), ids=lambda p: p.name)
+def test_every_committed_scenario_parses_and_its_start_file_exists(path: Path) -> None:
+    from optim.scenario import load_scenario
+
+    s = load_scenario(path)
+    assert s.stages and all(st.cost.trials for st in s.stages)
+    if s.start not in ("closest", "nominal"):
+        assert Path(s.start).is_file(), s.start
