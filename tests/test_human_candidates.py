@@ -91,6 +91,19 @@ def test_the_robust_candidate_survives_more_parameter_noise_than_the_first():
         return sum(simulate(q, 20.0).completed for q in noisy_parameters(p, 24, 0.01))
 
     first, robust = survivors(CANDIDATE), survivors(ROBUST)
-    assert robust >= first + 4, (first, robust)  # measured: 3 and 9 of 24
+    robust2 = survivors(ROBUST.with_name("nominal_robust2.json"))
+    assert robust >= first + 4 and robust2 >= first + 6, (first, robust, robust2)  # measured: 3, 9 and 12 of 24
     p = load_params(ROBUST, None)
     assert simulate(p, 60.0).completed
+
+
+def test_the_second_robust_candidate_walks_in_the_band_cheaper_than_the_first_candidates():
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+
+    res = simulate(load_params(ROBUST.with_name("nominal_robust2.json"), None), 20.0)
+    s = metrics.summarize(res)
+    assert res.completed and 1.2 <= s["speed_m_s"] <= 1.35
+    assert s["cot_J_per_N_m"]["krishnaswamy2011"] < 0.527  # the first candidate's (measured 0.520)
+    assert M.human_measures_of(res, 5.0)["peak_grf_bw"] <= 1.5
+    assert abs(s["energy_balance"]["residual_fraction"]) < 0.01 and s["energy_balance"]["fibre_net_J_per_stride"] > 0
