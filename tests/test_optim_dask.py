@@ -23,6 +23,7 @@ import pytest
 from optim.backends import _dask_warm
 from optim.config import ConfigError, load_config, scheduler_address
 from optim.nsga import main, run, spec_of
+from tests._store_rows import stored_rows
 
 distributed = pytest.importorskip("distributed")
 
@@ -39,15 +40,6 @@ def _config(folder: Path, **over) -> Path:
     path = folder / "run.toml"
     path.write_text("\n".join(lines) + f"\n[budget]\ngenerations = {GENERATIONS}\n")
     return path
-
-
-def _rows(out: Path) -> list[tuple]:
-    db = sqlite3.connect(str(out / "store.sqlite"))
-    try:
-        return db.execute("SELECT generation, idx, x, f1, f2, g, status FROM evaluations "
-                          "ORDER BY generation, idx").fetchall()
-    finally:
-        db.close()
 
 
 def _count(db_file: Path) -> int:
@@ -132,7 +124,7 @@ def sigstop_run(reference: Path, folder: Path, stop_after: int) -> float:
         assert not th.is_alive(), f"the run hangs ({wall:.0f} s) with worker {victim} stopped"
         assert not errors, errors
     assert stopped == [victim], "the worker was not stopped in the middle of the run"
-    assert _rows(cfg.out) == _rows(reference)
+    assert stored_rows(cfg.out) == stored_rows(reference)
     assert _max_attempts(cfg.out) >= 2  # the stopped worker's evaluation was tried again
     return wall
 
@@ -259,5 +251,5 @@ def test_dask_as_deployed_survives_a_killed_worker(reference, tmp_path) -> None:
     finally:
         for p in procs:
             _kill_group(p)
-    assert _rows(tmp_path / "run") == _rows(reference)
+    assert stored_rows(tmp_path / "run") == stored_rows(reference)
     assert _max_attempts(tmp_path / "run") >= 2  # the killed worker's evaluation was tried again

@@ -15,6 +15,7 @@ import pytest
 
 from optim.fit import main
 from tests._kill import kill_when
+from tests._store_rows import stored_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -234,12 +235,7 @@ def test_a_fit_on_a_dask_scheduler_equals_the_serial_fit(tmp_path: Path) -> None
                      c.scheduler_address]) in (0, 1)
         assert "walk-eval" in c.scheduler.task_prefixes  # the evaluations went to the cluster's scheduler
     def rows(folder: Path) -> list:
-        db = sqlite3.connect(str(folder / "out" / "walk" / "store.sqlite"))
-        try:
-            sql = "SELECT generation, idx, x, objectives FROM evaluations ORDER BY generation, idx"
-            return db.execute(sql).fetchall()
-        finally:
-            db.close()
+        return stored_rows(folder / "out" / "walk", "generation, idx, x, objectives")
 
     assert rows(dask) == rows(serial) and len(rows(dask)) == 1 + 4
     assert "--scheduler" in json.loads((dask / "out" / "fit.json").read_text())["command"]

@@ -18,6 +18,7 @@ from optim.nsga import main, run
 from optim.search import final_population
 from optim.store import Store
 from tests._kill import kill_when
+from tests._store_rows import stored_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = {"participant": "WBDS01", "seed": 7, "duration": 0.5, "pop_size": 6, "backend": "serial"}
@@ -41,15 +42,6 @@ def _config(folder: Path, **over) -> Path:
     return path
 
 
-def _rows(out: Path) -> list[tuple]:
-    db = sqlite3.connect(str(out / "store.sqlite"))
-    try:
-        return db.execute("SELECT generation, idx, x, f1, f2, g, status FROM evaluations "
-                          "ORDER BY generation, idx").fetchall()
-    finally:
-        db.close()
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory) -> Path:
     """The uninterrupted serial run every other run is compared with."""
@@ -61,7 +53,7 @@ def reference(tmp_path_factory) -> Path:
 
 
 def test_serial_run_store_and_progress(reference: Path, tmp_path: Path, capsys) -> None:
-    rows = _rows(reference)
+    rows = stored_rows(reference)
     assert len(rows) == 18 and {r[0] for r in rows} == {1, 2, 3}
     store = Store(reference)
     try:
@@ -90,7 +82,7 @@ def test_serial_run_store_and_progress(reference: Path, tmp_path: Path, capsys) 
 def test_processes_backend_equals_serial(reference: Path, tmp_path: Path) -> None:
     cfg = load_config(_config(tmp_path, backend="processes", workers=2))
     run(cfg, out=open(os.devnull, "w"))
-    assert _rows(cfg.out) == _rows(reference)
+    assert stored_rows(cfg.out) == stored_rows(reference)
 
 
 def test_dask_local_cluster_equals_serial(reference: Path, tmp_path: Path) -> None:
@@ -99,7 +91,7 @@ def test_dask_local_cluster_equals_serial(reference: Path, tmp_path: Path) -> No
                                   dashboard_address=None) as cluster:
         cfg = load_config(_config(tmp_path, backend="dask", scheduler=cluster.scheduler_address))
         run(cfg, out=open(os.devnull, "w"))
-    assert _rows(cfg.out) == _rows(reference)
+    assert stored_rows(cfg.out) == stored_rows(reference)
 
 
 def test_kill9_mid_generation_then_resume_equals_uninterrupted(reference: Path, tmp_path: Path) -> None:
@@ -127,7 +119,7 @@ def test_kill9_mid_generation_then_resume_equals_uninterrupted(reference: Path, 
     finally:
         store.close()
     assert main(["--config", str(path), "--resume"]) == 0
-    assert _rows(tmp_path / "run") == _rows(reference)
+    assert stored_rows(tmp_path / "run") == stored_rows(reference)
     for a, b in zip(final_population(tmp_path / "run"), final_population(reference)):
         assert np.array_equal(a, b)
     store = Store(db_file)
@@ -369,8 +361,8 @@ def test_resume_extends_a_finished_run_and_refuses_another_problem(reference: Pa
     shutil.copytree(reference, tmp_path / "run")
     path = _config(tmp_path, budget={"generations": 4})
     assert main(["--config", str(path), "--resume"]) == 0
-    rows = _rows(tmp_path / "run")
-    assert rows[:18] == _rows(reference) and len(rows) == 24 and rows[-1][0] == 4
+    rows = stored_rows(tmp_path / "run")
+    assert rows[:18] == stored_rows(reference) and len(rows) == 24 and rows[-1][0] == 4
     assert "gen    4" in capsys.readouterr().out
     path = _config(tmp_path, seed=8, duration=0.6)
     assert main(["--config", str(path), "--resume"]) == 2

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import sqlite3
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +20,7 @@ from optim.problem import ProblemSpec
 from optim.search import BackendConfig, SearchError, final_population, run_stage
 from optim.stopping import Budget
 from optim.store import Store
+from tests._store_rows import stored_rows
 
 COST = walk_search_cost(speeds=(1.3,), duration=0.5, extra_trials=(Trial(dt=2.5e-4),))
 SPEC = ProblemSpec(participant="WBDS01", cost=COST)
@@ -33,12 +33,7 @@ def _stage(generations: int, **over) -> Stage:
 
 
 def _rows(folder: Path) -> list[tuple]:
-    db = sqlite3.connect(str(folder / "store.sqlite"))
-    try:
-        return db.execute("SELECT generation, idx, x, objectives, status FROM evaluations ORDER BY generation, idx"
-                          ).fetchall()
-    finally:
-        db.close()
+    return stored_rows(folder, "generation, idx, x, objectives, status")
 
 
 def _run(folder: Path, generations: int, resume: bool = False, backends: BackendConfig = SERIAL, **over):

@@ -16,6 +16,7 @@ import pytest
 
 from optim.nsga import main
 from optim.store import Store
+from tests._store_rows import stored_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = 'participant = "WBDS01"\nseed = 7\nduration = 0.5\npop_size = 6\nbackend = "serial"\nout = "run"\n' \
@@ -175,15 +176,6 @@ sys.exit(main(["--config", sys.argv[1]]))
 """
 
 
-def _rows(folder: Path) -> list[tuple]:
-    db = sqlite3.connect(str(folder / "store.sqlite"))
-    try:
-        return db.execute("SELECT generation, idx, x, f1, f2, g, status FROM evaluations "
-                          "ORDER BY generation, idx").fetchall()
-    finally:
-        db.close()
-
-
 def two_optimisers_at_once(tmp_path: Path) -> tuple[int, str]:
     """Two optimisers (seeds 7 and 8) on one out folder, released at the same moment once both
     have imported everything; asserts that exactly one is refused (exit 2, one line naming the
@@ -232,7 +224,7 @@ def two_optimisers_at_once(tmp_path: Path) -> tuple[int, str]:
     alone.mkdir()
     (alone / "run.toml").write_text(configs[winner].read_text().replace(f'out = "{out}"', 'out = "run"'))
     assert main(["--config", str(alone / "run.toml")]) == 0
-    assert _rows(out) == _rows(alone / "run")
+    assert stored_rows(out) == stored_rows(alone / "run")
     return winner, err[0]
 
 
