@@ -41,11 +41,7 @@ def load_participant(which: int | str | Path):
     if not src.strip():
         raise ValueError("expected a shipped participant number or name (1, WBDS01) or a TOML file, got ''")
     if isinstance(which, Path) or src.endswith(".toml") or "/" in src or Path(src).is_file():
-        path = Path(src)
-        if not path.exists():
-            raise ValueError(f"{src}: no such file")
-        if not path.is_file():
-            raise ValueError(f"{src}: is not a file (a TOML file with a [participant] table is expected)")
+        path = _existing_file(src, "a TOML file with a [participant] table")
     else:
         try:
             path = participant_file(which)
@@ -102,16 +98,23 @@ def _reject_duplicates(pairs):
     return out
 
 
+def _existing_file(path: str | Path, expected: str) -> Path:
+    """``path`` as a Path if it is a regular file, else a ValueError naming it (``expected``
+    says what the file should be)."""
+    p = Path(path)
+    if not p.exists():
+        raise ValueError(f"{path}: no such file")
+    if not p.is_file():
+        raise ValueError(f"{path}: is not a file ({expected} is expected)")
+    return p
+
+
 def read_param_json(path: str | Path) -> dict:
     """The JSON object of a parameter file (names to values, and the recorded body
     ``"_participant"``), read as :func:`load_params` and ``optim`` read it: duplicate names, a
     missing file, bad text or JSON and a non-object refused by a ValueError naming the file; NaN
     and Infinity read as floats so that the caller names their field."""
-    path = Path(path)
-    if not path.exists():
-        raise ValueError(f"{path}: no such file")
-    if not path.is_file():
-        raise ValueError(f"{path}: is not a file (a JSON object of parameter names to values is expected)")
+    path = _existing_file(path, "a JSON object of parameter names to values")
     try:
         # NaN and Infinity are read as floats so that with_values names their field
         values = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_reject_duplicates,
