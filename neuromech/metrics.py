@@ -127,6 +127,11 @@ def cost_of_transport(res: SimResult, model: str, i0: int, i1: int) -> float:
     """Net metabolic cost of transport (J/(N m)) of ``model`` (a key of MET_MODELS) between
     samples i0 and i1: ``E_met / (M g d)``, eq. 13, with :func:`metabolic_energy` and ``d`` the
     forward hip travel; ValueError if ``d`` is not above :data:`MIN_COT_DISTANCE`."""
+    return metabolic_energy(res, model, i0, i1) / _weight_distance(res, i0, i1)
+
+
+def _weight_distance(res: SimResult, i0: int, i1: int) -> float:
+    """``M g d`` (N m), the COT's denominator between samples i0 and i1, checked (ValueError)."""
     x = res.x("x")
     dist = float(x[i1] - x[i0])
     if not (math.isfinite(dist) and dist > MIN_COT_DISTANCE):
@@ -134,7 +139,7 @@ def cost_of_transport(res: SimResult, model: str, i0: int, i1: int) -> float:
     weight = body_weight(res.p)
     if not weight > 0:
         raise ValueError(f"body weight {weight:.3g} N, must be positive")
-    return metabolic_energy(res, model, i0, i1) / (weight * dist)
+    return weight * dist
 
 
 #: what a summary section may raise on a run too short or too broken to define it
@@ -426,15 +431,13 @@ def cot_by_muscle(res: SimResult, i0: int, i1: int) -> dict[str, float]:
     """Each muscle's share (both legs) of the Krishnaswamy net COT (J/(N m)) between samples i0
     and i1, from its per-step accumulator; the shares add up to ``cost_of_transport(res,
     "krishnaswamy2011", i0, i1)``."""
-    weight, dist = body_weight(res.p), float(res.x("x")[i1] - res.x("x")[i0])
-    if not (math.isfinite(dist) and dist > MIN_COT_DISTANCE):
-        raise ValueError(f"distance {dist:.3g} m analysed, at least {MIN_COT_DISTANCE:g} m needed")
+    wd = _weight_distance(res, i0, i1)
     out: dict[str, float] = {}
     prefix = MET_MODELS["krishnaswamy2011"][1] + "_"
     for k, name in enumerate(res.x_names):
         if name.startswith(prefix):
             unit = name[len(prefix):].rsplit("_", 1)[0]
-            out[unit] = out.get(unit, 0.0) + float(res.X[i1, k] - res.X[i0, k]) / (weight * dist)
+            out[unit] = out.get(unit, 0.0) + float(res.X[i1, k] - res.X[i0, k]) / wd
     return out
 
 
