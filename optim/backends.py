@@ -282,6 +282,18 @@ def probe_scheduler(address: str) -> None:
     connect(address).close()
 
 
+def require_scheduler(address: str, flag: str) -> None:
+    """For a command line: a :class:`neuromech.cli.UsageError` naming ``flag`` (the argument the
+    address came from) unless a Dask scheduler answers at ``address``; call it before any run
+    folder is touched."""
+    from neuromech.cli import UsageError
+
+    try:
+        probe_scheduler(address)
+    except BackendError as exc:
+        raise UsageError(f"{flag}: {exc}") from None
+
+
 class _DaskWorker:
     """What the backend knows of one Dask worker: threads, heartbeats, warm-up and hold."""
 

@@ -292,12 +292,9 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as exc:
             raise UsageError(str(exc)) from None
         if scenario.backends.backend == "dask":  # a scheduler must answer before the fit's folder is touched
-            from optim.backends import BackendError, probe_scheduler
+            from optim.backends import require_scheduler
 
-            try:
-                probe_scheduler(scenario.backends.scheduler)
-            except BackendError as exc:
-                raise UsageError(f"{'--scheduler' if scheduler else '--scenario'}: {exc}") from None
+            require_scheduler(scenario.backends.scheduler, "--scheduler" if scheduler else "--scenario")
         warning = tested_range_warning(scenario.participant)
         if warning:
             print(warning, file=sys.stderr)

@@ -109,12 +109,9 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as exc:
             raise UsageError(f"--config: {exc}") from None
         if cfg.backend == "dask":  # a scheduler must answer before the run folder is touched
-            from optim.backends import BackendError, probe_scheduler
+            from optim.backends import require_scheduler
 
-            try:
-                probe_scheduler(cfg.scheduler)
-            except BackendError as exc:
-                raise UsageError(f"{'--scheduler' if args.scheduler else '--config'}: {exc}") from None
+            require_scheduler(cfg.scheduler, "--scheduler" if args.scheduler else "--config")
         command = "python -m optim.nsga " + " ".join(argv if argv is not None else sys.argv[1:])
         try:
             run(cfg, resume=args.resume, command=command)
