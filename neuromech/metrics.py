@@ -233,6 +233,7 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
         undefined["cot_J_per_N_m"] = f"distance {dist:.3g} m analysed, at least {MIN_COT_DISTANCE:g} m needed"
     out["cot_J_per_N_m"] = cot
     out["cot_by_muscle"] = section("cot_by_muscle", lambda: cot_by_muscle(v, i0, i1)) if far else None
+    out["tendons"] = section("tendons", lambda: tendon_check(res.p))
     if len(strides) >= 2:
         out["R"] = section("R", lambda: correlations(v, strides, reference))
         out["energetics"] = section("energetics", lambda: energetics(v, strides))
@@ -244,6 +245,17 @@ def summarize(res: SimResult, reference: ReferenceData | None = None) -> dict:
         undefined["human"] = undefined["energy_balance"] = undefined["metabolic_by_phase"] = undefined["R"]
     out["undefined"] = undefined
     return json_ready(out)
+
+
+def tendon_check(p: np.ndarray) -> dict:
+    """Each Hill unit's tendon strain at F_max (:func:`neuromech.params.tendon_strain_at_fmax`)
+    and the units beyond :data:`neuromech.params.TENDON_STRAIN_MAX`, the strain a human tendon
+    survives (a walker leaning on a tendon no human has)."""
+    from neuromech.params import TENDON_STRAIN_MAX, tendon_strain_at_fmax
+
+    strain = tendon_strain_at_fmax(p)
+    return {"strain_at_f_max": strain, "limit": TENDON_STRAIN_MAX,
+            "beyond_limit": [u for u, e in strain.items() if e > TENDON_STRAIN_MAX]}
 
 
 def json_ready(o):

@@ -406,10 +406,38 @@ SOURCES: tuple[tuple[str, str], ...] = (
                     "neuromech/data/winter1991_normal_cadence, see its README)"),
     ("Riener & Edrich 1999", "Riener R, Edrich T (1999) Identification of passive elastic joint moments in the lower "
                              "extremities. J Biomech 32(5):539-544"),
+    ("Hill tendons", "Zajac FE (1989) Muscle and tendon: properties, models, scaling, and application to "
+                     "biomechanics and motor control. Crit Rev Biomed Eng 17:359-411; Maganaris CN, Paul JP (2002) "
+                     "J Biomech 35:1639-1646; Magnusson SP et al. (2003) Scand J Med Sci Sports 13:211-223; "
+                     "Lichtwark GA, Wilson AM (2005) J Exp Biol 208:4715-4725 [M] (tendon strain at maximal force, "
+                     "TENDON_STRAIN_MAX)"),
     ("SIMBICON", "Yin K, Loken K, van de Panne M (2007) SIMBICON: simple biped locomotion control. ACM Trans "
                  "Graph 26(3):105 [M] (the swing-hip target's feedback on the centre of mass's distance and "
                  "velocity)"),
 )
+
+
+#: The largest strain of a Hill unit's tendon at F_max (``F_max / (k l_slack)``) a human tendon
+#: survives: tendons are modelled at 3.3 % (Zajac 1989) or 4 % (G&H's ``eps_ref``, the nominal
+#: stiffnesses here); in vivo, human tendons and aponeuroses stretch 4-8 % at maximal voluntary force
+#: (Maganaris & Paul 2002; Magnusson et al. 2003; Lichtwark & Wilson 2005) and fail near 10-15 %
+#: ([M]).  Beyond it the "tendon" is a spring no human has (issue 15; docs/energetics.md).  The MTU
+#: length is ``l_opt + l_slack`` at the reference angle (:func:`neuromech.mtu.hill_mtu_length`), so
+#: ``l_slack`` cancels out of the dynamics: it only sets this strain.
+TENDON_STRAIN_MAX = 0.10
+
+
+def tendon_strain_at_fmax(p: np.ndarray) -> dict[str, float]:
+    """``{unit: F_max / (k l_slack)}`` of the Hill units (APF, HE, HF): the tendon's strain
+    (dimensionless, of its slack length) at the maximal isometric force, for a parameter vector
+    ``p``; compare with :data:`TENDON_STRAIN_MAX`."""
+    from neuromech.mtu import HILL
+
+    p = np.asarray(p, dtype=float)
+
+    def g(name: str) -> float:
+        return float(p[PARAM_INDEX[name]])
+    return {u.name: g(f"{u.name}_f_max") / (g(f"{u.name}_k") * g(f"{u.name}_l_slack")) for u in HILL}
 
 
 def markdown_table() -> str:

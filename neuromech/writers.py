@@ -194,6 +194,12 @@ def summary_text(summary: dict) -> str:
         frac = eb.get("residual_fraction")
         lines.append(f"energy balance: residual {_num(eb.get('residual_J_per_stride'), '.2f', ' J')} per stride, "
                      f"{_num(None if frac is None else 100 * frac, '.2f', ' %')} of the gross work")
+    td = s.get("tendons")
+    if td:
+        strains = ", ".join(f"{u} {100 * e:.1f} %" for u, e in td["strain_at_f_max"].items())
+        beyond = td["beyond_limit"]
+        note = f" -- beyond the {100 * td['limit']:g} % a human tendon survives: {', '.join(beyond)}" if beyond else ""
+        lines.append(f"tendon strain at F_max: {strains}{note}")
     if s.get("undefined"):
         lines.append("not computed: " + "; ".join(f"{k} ({v})" for k, v in s["undefined"].items()))
     return "\n".join(lines)
