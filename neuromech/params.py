@@ -187,6 +187,12 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        "G&H k_lean = 1.15 rad^-1 (SCONE's ControllerGH2010; Geyer's 2006 scripts: '2 %/deg'); nominal 0 (off) "
        "keeps the walkers found "
        "before issue 15; bounds ours"),
+    _p("swing_reciprocal", "-", "reciprocal inhibition of the swing hip muscles: the fraction of their common drive "
+       "above hip_S0_swing removed from both", 0.0, 0.0, 1.0,
+       "ours (issue 15), after spinal reciprocal (Ia) inhibition of antagonists (Sherrington 1906; as Geyer & Herr's "
+       "HAM -> HFL inhibition in swing): Endo & Herr's swing laws drive the flexor (length, lean, PD) and the "
+       "extensor (the PD's damping) at once, 500-800 N each in early swing against each other.  1 keeps only "
+       "their difference; nominal 0 keeps the walkers found before"),
     # --- control: hip, swing (thigh PD, two references switched at max knee extension) -----
     _p("thigh_Kp", "1/rad", "swing thigh angle P gain", 2.0, 0.0, 5.0, "assumed; " + _EH, True),
     _p("thigh_Kd", "s/rad", "swing thigh angle D gain", 0.3, 0.0, 5.0, "assumed; " + _EH, True),

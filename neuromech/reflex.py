@@ -49,14 +49,20 @@ def thigh_swing(thigh_d, thigh_rate_d, ref, P, pitch_d=None, hf_lce_d=None):
     ``hf_lce_d`` (its delayed fibre length, m) their length feedback
     ``swing_hf_GL max(0, l_ce/l_opt - swing_hf_loff)``, which stretches the flexor into a burst at
     toe off and fades as the thigh swings forward.  While the thigh swings back (``thigh_rate_d <
-    0``) the flexor's PD drive is scaled by ``swing_hf_back``."""
+    0``) the flexor's PD drive is scaled by ``swing_hf_back``.  ``swing_reciprocal`` (0..1) is
+    reciprocal inhibition: that fraction of the drive both muscles get above the base (the smaller of
+    the two) is taken from both, so at 1 only the drives' difference remains (0: Endo & Herr's)."""
     u = P["thigh_Kp"] * (ref - thigh_d) - P["thigh_Kd"] * thigh_rate_d
     lean = 0.0 if pitch_d is None else P["swing_lean_k"] * (pitch_d - P["hat_ref"])
     length = (0.0 if hf_lce_d is None else
               P["swing_hf_GL"] * ca.fmax(0.0, hf_lce_d / P["HF_l_opt"] - P["swing_hf_loff"]))
     # while the thigh swings back, the flexor's PD drive is scaled by swing_hf_back (1: Endo & Herr's)
     flex = ca.if_else(thigh_rate_d < 0.0, P["swing_hf_back"] * ca.fmax(0.0, u), ca.fmax(0.0, u))
-    return P["hip_S0_swing"] + ca.fmax(0.0, -u), P["hip_S0_swing"] + flex + lean + length
+    ext = ca.fmax(0.0, -u)
+    # reciprocal inhibition: swing_reciprocal of the drive both get (the co-contraction) taken from both
+    # (the sums kept in Endo & Herr's order, so that at 0 the stimulations are bit-identical)
+    common = P["swing_reciprocal"] * ca.fmin(ext, ca.fmax(0.0, flex + lean + length))
+    return P["hip_S0_swing"] + ext - common, P["hip_S0_swing"] + flex + lean + length - common
 
 
 def ankle_swing_torque(angle, rate, P, ref=None):

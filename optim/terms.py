@@ -26,6 +26,8 @@ The walk search's (the steady walk: the second half of the record; see :class:`~
   where unmeasurable), with the cost's stride range and penalty weights;
 * ``human``: :func:`neuromech.mechanisms.human_penalty` over the steady walk (COT, peak GRF, trunk
   pitch, hip angle, ankle vs hip work against issue 15's human targets; 10 where unmeasurable);
+* ``tendon``: how far the Hill units' tendons stretch beyond the 10 % strain at F_max a human
+  tendon survives (:data:`neuromech.params.TENDON_STRAIN_MAX`; 0 for human tendons);
 
 and of a run that did not complete:
 
@@ -126,6 +128,18 @@ def human(run: Run, cost: Cost) -> float:
     propels itself and loads the ground like a person (issue 15's targets); 10 where unmeasurable."""
     p = run.penalty("human")
     return 10.0 if p is None else p
+
+
+@term("tendon")
+def tendon(run: Run, cost: Cost) -> float:
+    """How far the Hill units' tendons stretch beyond what a human tendon survives at F_max:
+    the sum over APF, HE, HF of ``strain / TENDON_STRAIN_MAX - 1`` where positive, each at most 3
+    (:func:`neuromech.params.tendon_strain_at_fmax`); 0 for human tendons, 9 without records."""
+    from neuromech.params import TENDON_STRAIN_MAX, tendon_strain_at_fmax
+
+    if run.res is None:
+        return 9.0
+    return sum(min(3.0, max(0.0, e / TENDON_STRAIN_MAX - 1.0)) for e in tendon_strain_at_fmax(run.res.p).values())
 
 
 # ----------------------------------------------------------------------------- a fall's

@@ -41,3 +41,20 @@ def test_the_late_swing_reference_and_foot_placement_are_off_at_their_nominal_va
     assert _num(fp) == 0.0
     fp = walker.foot_placement([1.0, 0.9], [1.5, 0.0], 0.6, _P(swing_fp_kv=0.3, swing_fp_kd=0.2, swing_fp_v0=1.3))
     assert _num(fp) == pytest.approx(0.3 * 0.2 + 0.2 * 0.4)
+
+
+def test_reciprocal_inhibition_removes_the_swing_co_contraction_and_keeps_the_difference():
+    # thigh behind its reference but swinging forward fast: the PD's damping drives the extensor
+    # (u < 0) while the lean term drives the flexor, as in the candidates' early swing
+    base = dict(thigh_Kp=1.0, thigh_Kd=0.5, hip_S0_swing=0.05, swing_lean_k=2.0, hat_ref=0.0, swing_hf_GL=0.0)
+    args = (0.2, 2.0, 0.6)                                 # thigh 0.2 rad, 2 rad/s, reference 0.6 rad
+    u = 1.0 * (0.6 - 0.2) - 0.5 * 2.0                      # -0.6: the extensor's drive
+    lean = 2.0 * 0.1                                       # pitch 0.1 rad: the flexor's
+    he0, hf0 = (_num(v) for v in reflex.thigh_swing(*args, _P(**base), pitch_d=0.1))
+    assert (he0, hf0) == pytest.approx((0.05 + 0.6, 0.05 + lean))
+    assert _P()["swing_reciprocal"] == 0.0                 # off at its nominal value
+    for r in (0.5, 1.0):
+        he, hf = (_num(v) for v in reflex.thigh_swing(*args, _P(**base, swing_reciprocal=r), pitch_d=0.1))
+        assert he == pytest.approx(0.05 + 0.6 - r * lean) and hf == pytest.approx(0.05 + lean - r * lean)
+        assert he - hf == pytest.approx(he0 - hf0)         # the net drive is the same
+    assert -u == pytest.approx(0.6)

@@ -54,3 +54,20 @@ def test_every_human_candidate_before_session_7_leans_on_an_impossible_hip_flexo
     for name in ("nominal.json", "nominal_robust.json", "nominal_robust2.json"):
         p = nm.load_params(ROOT / "results" / "human_candidates" / name)
         assert tendon_strain_at_fmax(p)["HF"] > 3.0, name
+
+
+def test_the_search_term_tendon_is_zero_for_human_tendons_and_grows_beyond_the_limit():
+    from optim.cost import walk_search_cost
+    from optim.evaluate import Metrics, Run, Trial
+    from optim.terms import TERMS
+
+    m = Metrics(status="completed", cause="completed", time_walked=0.05, duration=0.05, distance=0.05, steps=0,
+                speed=1.0)
+    human = with_values(nominal_params(), GH_TENDONS)
+    soft = with_values(human, {"HF_k": GH_TENDONS["HF_k"] / 5.0, "HE_k": GH_TENDONS["HE_k"] / 10.0})
+    f = TERMS["tendon"]
+    cost = walk_search_cost()
+    assert f(Run(Trial(), m, simulate(human, 0.05)), cost) == 0.0
+    # HF: 20 % strain = 2x the limit -> 1; HE: 40 % -> 3 (the cap)
+    assert f(Run(Trial(), m, simulate(soft, 0.05)), cost) == pytest.approx(1.0 + 3.0)
+    assert f(Run(Trial(), m), cost) == 9.0
