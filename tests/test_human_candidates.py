@@ -107,3 +107,25 @@ def test_the_second_robust_candidate_walks_in_the_band_cheaper_than_the_first_ca
     assert s["cot_J_per_N_m"]["krishnaswamy2011"] < 0.527  # the first candidate's (measured 0.520)
     assert M.human_measures_of(res, 5.0)["peak_grf_bw"] <= 1.5
     assert abs(s["energy_balance"]["residual_fraction"]) < 0.01 and s["energy_balance"]["fibre_net_J_per_stride"] > 0
+
+
+def test_the_candidate_with_a_human_hip_flexor_tendon_walks_cheaper_with_reciprocal_inhibition():
+    # session 7: stiff_hf.json's hip flexor tendon stretches 10 % at F_max (the candidates' 380 %);
+    # reciprocal inhibition of the swing hip muscles is what makes it cheap (measured 0.461 vs 0.632
+    # without; docs/energetics.md, "Hill tendons and reciprocal inhibition")
+    from neuromech.inputs import load_params
+    from neuromech.params import PARAM_INDEX, tendon_strain_at_fmax
+    from neuromech.runner import simulate
+
+    p = load_params(ROBUST.with_name("stiff_hf.json"), None)
+    assert tendon_strain_at_fmax(p)["HF"] <= 0.10 + 1e-12
+    res = simulate(p, 20.0)
+    s = metrics.summarize(res)
+    assert res.completed and 1.2 <= s["speed_m_s"] <= 1.35
+    cot = s["cot_J_per_N_m"]["krishnaswamy2011"]
+    assert cot < 0.50
+    assert abs(s["energy_balance"]["residual_fraction"]) < 0.01 and s["energy_balance"]["fibre_net_J_per_stride"] > 0
+    q = p.copy()
+    q[PARAM_INDEX["swing_reciprocal"]] = 0.0
+    off = simulate(q, 20.0)
+    assert off.completed and metrics.summarize(off)["cot_J_per_N_m"]["krishnaswamy2011"] > cot + 0.1
