@@ -43,6 +43,14 @@ relative to the file)::
                                   # default rule off (defaults: nsga2 stall 10 and 1,000 generations,
                                   # cma stall 50 and 1,000 generations)
 
+    [[stage]]                     # a continuation: expands to stages hf01 ... hf12, stage k searching
+    name = "hf"                   # HF_k in [lo_k, 1.35 lo_k], lo from 7,000 to 200,000 N/m geometrically
+    algorithm = "cma"             # (optim.scenario.expand_continuation)
+    continuation = {param = "HF_k", from = 7000.0, to = 200000.0, stages = 12, width = 1.35}
+    objectives = ["eq12"]
+    [stage.budget]
+    evaluations = 640
+
     [[stage]]
     name = "nsga"
     algorithm = "nsga2"
@@ -99,7 +107,8 @@ class ScenarioError(ConfigError):
 TOP_KEYS = ("participant", "start", "params", "stage", *BACKEND_KEYS)
 STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "restarts", "duration", "dt", "band",
               "stride_s", "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight",
-              "mechanism_weights", "shape_weights", "budget", "design", "reference")
+              "mechanism_weights", "shape_weights", "budget", "design", "reference", "continuation")
+CONTINUATION_KEYS = ("param", "from", "to", "stages", "width")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
 TRIAL_KEYS = ("body", "speed", "dt", "duration", "push", "slope_deg", "ground")
 #: a stage's budget where its table does not say (NSGA-II: the paper's stall rule; CMA-ES, whose
@@ -225,6 +234,44 @@ def _design(v, where: str) -> tuple[tuple[str, float, float], ...]:
     return design
 
 
+def expand_continuation(d: dict, i: int) -> list[dict]:
+    """A ``[[stage]]`` table with ``continuation = {param, from, to, stages, width}`` as that many
+    stages, each from the best of the one before: stage k (``name`` + ``01``, ``02``, ...; seed +
+    k) searches ``param`` in ``[lo_k, width lo_k]`` (capped at the table's upper bound), ``lo``
+    rising (or falling) geometrically from ``from`` to ``to``, with the rest of the table as given.
+    It moves a walker step by step to a parameter value it falls at when set at once (issue 15:
+    the hip flexor tendon, 5,279 -> 200,000 N/m).  A table without the key is returned as it is."""
+    if not isinstance(d, dict) or "continuation" not in d:
+        return [d]
+    from neuromech.params import ALL_PARAMS
+
+    where = f"stage[{i}].continuation"
+    c = d["continuation"]
+    if not isinstance(c, dict):
+        raise ScenarioError(f"{where} = {c!r}: must be a table {{param, from, to, stages, width}}")
+    check_fields(c, CONTINUATION_KEYS, where)
+    for key in ("param", "from", "to", "stages"):
+        if key not in c:
+            raise ScenarioError(f"{where}.{key}: missing")
+    table = {p.name: p for p in ALL_PARAMS}
+    name = c["param"]
+    if name not in table:
+        raise ScenarioError(f"{where}.param = {name!r}: not a parameter of the table (neuromech.params)")
+    spec = table[name]
+    lo0, lo1 = (number_field(f"{where}.{k}", c[k], max(spec.lower, 1e-300), spec.upper) for k in ("from", "to"))
+    n = int_field(f"{where}.stages", c["stages"], 1, 100)
+    width = number_field(f"{where}.width", c.get("width", 1.35), 1.0 + 1e-9, 100.0)
+    base_name, seed = d.get("name", "stage"), d.get("seed", 0)
+    out = []
+    for k in range(n):
+        lo = lo0 * (lo1 / lo0) ** (k / (n - 1)) if n > 1 else lo1
+        e = {key: v for key, v in d.items() if key != "continuation"}
+        e.update(name=f"{base_name}{k + 1:02d}", seed=seed + k,
+                 design={**d.get("design", {}), name: [lo, min(width * lo, spec.upper)]})
+        out.append(e)
+    return out
+
+
 def parse_stage(d: dict, base: Path, i: int) -> Stage:
     """One ``[[stage]]`` table (module docstring)."""
     from neuromech.mechanisms import MECHANISM_WEIGHTS, SHAPE_WEIGHTS
@@ -333,6 +380,7 @@ def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = 
     stages = doc.get("stage")
     if not isinstance(stages, list) or not stages:
         raise ScenarioError("stage: missing (one or more [[stage]] tables)")
+    stages = [e for i, d in enumerate(stages) for e in expand_continuation(d, i)]
     parsed = tuple(parse_stage(d, base, i) for i, d in enumerate(stages))
     names = [s.name for s in parsed]
     if len(set(names)) != len(names):

@@ -129,3 +129,35 @@ def test_a_bad_ground_profile_in_a_trial_is_refused_by_name(ground, words):
         parse_stage({"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}],
                      "trials": [{"ground": ground}]}, None, 0)
     assert words in str(e.value)
+
+
+def test_a_continuation_stage_expands_into_stages_moving_the_parameter_geometrically():
+    from optim.scenario import expand_continuation
+
+    d = {"name": "hf", "algorithm": "cma", "seed": 5, "objectives": [{"walk": {"band": 1.0}}],
+         "design": {"swing_hf_GL": [0.0, 3.0]},
+         "continuation": {"param": "HF_k", "from": 10000.0, "to": 160000.0, "stages": 5, "width": 1.5}}
+    stages = expand_continuation(d, 0)
+    assert [e["name"] for e in stages] == ["hf01", "hf02", "hf03", "hf04", "hf05"]
+    assert [e["seed"] for e in stages] == [5, 6, 7, 8, 9]
+    lows = [e["design"]["HF_k"][0] for e in stages]
+    assert lows == pytest.approx([10000.0, 20000.0, 40000.0, 80000.0, 160000.0])   # ratio 2 a stage
+    assert all(e["design"]["HF_k"][1] == pytest.approx(1.5 * e["design"]["HF_k"][0]) for e in stages)
+    assert all(e["design"]["swing_hf_GL"] == [0.0, 3.0] and "continuation" not in e for e in stages)
+    parsed = [parse_stage(e, None, i) for i, e in enumerate(stages)]
+    assert parsed[-1].design[-1] == ("HF_k", pytest.approx(160000.0), pytest.approx(240000.0))
+    assert expand_continuation({"name": "x"}, 0) == [{"name": "x"}]
+
+
+@pytest.mark.parametrize("bad, word", [({"param": "no_such", "from": 1.0, "to": 2.0, "stages": 2}, "no_such"),
+                                       ({"param": "HF_k", "to": 2e5, "stages": 2}, "continuation.from"),
+                                       ({"param": "HF_k", "from": 1.0, "to": 2e5, "stages": 2}, "continuation.from"),
+                                       ({"param": "HF_k", "from": 7e3, "to": 2e5, "stages": 0}, "continuation.stages"),
+                                       ({"param": "HF_k", "from": 7e3, "to": 2e5, "stages": 3, "step": 1},
+                                        "step")])
+def test_a_bad_continuation_is_refused_by_name(bad, word):
+    from optim.config import ConfigError
+    from optim.scenario import expand_continuation
+
+    with pytest.raises(ConfigError, match=word):       # ScenarioError is one
+        expand_continuation({"name": "hf", "algorithm": "cma", "continuation": bad}, 2)

@@ -146,8 +146,11 @@ def test_the_documented_scenario_example_parses_into_its_stages(tmp_path: Path) 
     (tmp_path / "fixed.json").write_text('{"ankle_Kd": 0.7}')
     (tmp_path / "fit.toml").write_text(example)
     s = sc.load_scenario(tmp_path / "fit.toml")
-    assert [st.name for st in s.stages] == ["walk", "nsga"] and s.start == "closest"
-    walk, nsga = s.stages
+    names = [st.name for st in s.stages]
+    assert names == ["walk", *(f"hf{k:02d}" for k in range(1, 13)), "nsga"] and s.start == "closest"
+    walk, nsga = s.stages[0], s.stages[-1]
+    first, last = (dict((n, (a, b)) for n, a, b in st.design)["HF_k"] for st in (s.stages[1], s.stages[12]))
+    assert first == pytest.approx((7000.0, 1.35 * 7000.0)) and last == pytest.approx((200000.0, 270000.0))
     assert walk.algorithm == "cma" and len(walk.cost.trials) == 4 and walk.cost.perturb.n == 2
     assert walk.restarts == 0 and "restarts" not in walk.as_json()
     assert dict(walk.cost.objectives[0].walk)["one_minus_r"] == 2.0 and walk.budget.target == 0.4
