@@ -141,7 +141,7 @@ def fit(scenario: Scenario, out: str | Path, log=None, command: str | None = Non
         _write_json(sfile, want)
     start_file = out / "start.json"
     if not start_file.exists():
-        values, source = start_for(p, scenario.start)
+        values, source = start_for(p, scenario.start, scenario.scale_start)
         _write_json(start_file, {"source": source, "values": values})
     start = json.loads(start_file.read_text())
     mass, hip = body_size(p)

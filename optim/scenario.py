@@ -9,7 +9,8 @@ relative to the file)::
 
     participant = "my.toml"       # a participant TOML, a shipped name ("WBDS01", "p01") or "nominal"
     start = "closest"             # the closest shipped walker scaled to the body; "nominal"; or a
-                                  # parameter JSON file
+                                  # parameter JSON file (scale_start = true: scaled from the body it
+                                  # records, "_participant", to this one)
     params = "fixed.json"         # optional {name: value} of non-optimised parameters
     backend = "processes"         # "serial" | "processes" | "dask" (scheduler = "tcp://...")
     workers = 2
@@ -104,7 +105,7 @@ class ScenarioError(ConfigError):
     """A scenario that cannot be used; the message names the field."""
 
 
-TOP_KEYS = ("participant", "start", "params", "stage", *BACKEND_KEYS)
+TOP_KEYS = ("participant", "start", "scale_start", "params", "stage", *BACKEND_KEYS)
 STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "restarts", "duration", "dt", "band",
               "stride_s", "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight",
               "mechanism_weights", "shape_weights", "budget", "design", "reference", "continuation")
@@ -127,11 +128,15 @@ class Scenario:
     start: str = "closest"
     params: str | None = None
     backends: BackendConfig = field(default_factory=BackendConfig)
+    scale_start: bool = False
 
     def as_json(self) -> dict:
         """What a resumed fit must match (the stages' budgets and the backends may change)."""
-        return {"participant": self.participant, "start": self.start, "params": self.params,
-                "stages": [{"name": s.name, **s.as_json(), "cost": s.cost.as_json()} for s in self.stages]}
+        out = {"participant": self.participant, "start": self.start, "params": self.params,
+               "stages": [{"name": s.name, **s.as_json(), "cost": s.cost.as_json()} for s in self.stages]}
+        if self.scale_start:  # only when set: the fits written before it resume
+            out["scale_start"] = True
+        return out
 
 
 def default_scenario(participant: str | None, workers: int | None = None, backend: str = "processes") -> Scenario:
@@ -377,6 +382,11 @@ def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = 
     if start not in ("closest", "nominal"):
         start = str(path_field("start", start, base, True))
     params = None if "params" not in doc else str(path_field("params", doc["params"], base, True))
+    scale_start = doc.get("scale_start", False)
+    if not isinstance(scale_start, bool):
+        raise ScenarioError(f"scale_start = {scale_start!r}: must be true or false")
+    if scale_start and start in ("closest", "nominal"):
+        raise ScenarioError(f"scale_start: only for a start file (start = {start!r} is scaled already)")
     stages = doc.get("stage")
     if not isinstance(stages, list) or not stages:
         raise ScenarioError("stage: missing (one or more [[stage]] tables)")
@@ -386,7 +396,7 @@ def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = 
     if len(set(names)) != len(names):
         raise ScenarioError(f"stage names must differ, got {names}")
     return Scenario(participant=participant, stages=parsed, start=start, params=params,
-                    backends=BackendConfig(**backend_fields(doc)))
+                    backends=BackendConfig(**backend_fields(doc)), scale_start=scale_start)
 
 
 def load_scenario(path: str | Path, participant: str | None = None, override: bool = False) -> Scenario:

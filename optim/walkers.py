@@ -97,15 +97,26 @@ def scale_values(values: dict[str, float], p_from: np.ndarray, p_to: np.ndarray)
     return out
 
 
-def start_for(p: np.ndarray, start: str = "closest") -> tuple[dict[str, float], str]:
+def start_for(p: np.ndarray, start: str = "closest", scale: bool = False) -> tuple[dict[str, float], str]:
     """Start values for a search on the body of ``p`` and where they come from: ``"closest"``, the
     closest shipped walker scaled to the body; ``"nominal"``, the nominal set scaled to it; or a
     parameter JSON file (every parameter it holds, as it is: a search sets those of its design and
-    keeps the others at the scenario's base values)."""
+    keeps the others at the scenario's base values).  With ``scale``, a JSON file's values are
+    scaled (:func:`scale_values`) from the body it records (``_participant``: a shipped name or
+    ``"nominal"``; ValueError without one) to the body of ``p``."""
+    from neuromech.inputs import read_param_json
+    from neuromech.paramfile import BODY_KEY
     from optim.problem import base_params, read_param_file
 
     if start in ("closest", "nominal"):
         walkers = shipped_walkers()
         w = closest_walker(p, walkers) if start == "closest" else walkers[0]
         return scale_values(w.values, base_params(w.body), p), f"{w.source} (found for {w.body}), scaled"
-    return read_param_file(start), str(start)
+    values = read_param_file(start)
+    if not scale:
+        return values, str(start)
+    body = (read_param_json(start).get(BODY_KEY) or {}).get("name")
+    if not body:
+        raise ValueError(f"{start}: scale_start needs the body the walker was found for ({BODY_KEY}.name)")
+    src = None if str(body).lower() == "nominal" else str(body)
+    return scale_values(values, base_params(src), p), f"{start} (found for {body}), scaled"

@@ -161,3 +161,36 @@ def test_a_bad_continuation_is_refused_by_name(bad, word):
 
     with pytest.raises(ConfigError, match=word):       # ScenarioError is one
         expand_continuation({"name": "hf", "algorithm": "cma", "continuation": bad}, 2)
+
+
+def test_a_scaled_start_file_is_scaled_from_the_body_it_records_to_the_fits(tmp_path):
+    import json
+
+    from optim.problem import base_params
+    from optim.scenario import parse_scenario
+    from optim.walkers import body_size, scale_values, start_for
+
+    src = tmp_path / "w.json"
+    src.write_text(json.dumps({"_participant": {"name": "nominal"}, "HF_k": 200000.0, "APF_f_max": 8000.0,
+                               "hat_ref": 0.05, "swing_reciprocal": 0.9}))
+    p = base_params("WBDS20")
+    values, source = start_for(p, str(src), scale=True)
+    (m0, l0), (m1, l1) = body_size(base_params(None)), body_size(p)
+    assert values["APF_f_max"] == pytest.approx(8000.0 * m1 / m0)           # F_max ~ m g
+    assert values["HF_k"] == pytest.approx(200000.0 * (m1 / m0) / (l1 / l0))  # k ~ m g / L
+    assert values["hat_ref"] == 0.05 and values["swing_reciprocal"] == 0.9    # angles, beyond the 28
+    assert values == scale_values(start_for(p, str(src))[0], base_params(None), p) and "scaled" in source
+    assert start_for(p, str(src))[0]["HF_k"] == 200000.0                      # without scale: as it is
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps({"HF_k": 200000.0}))
+    with pytest.raises(ValueError, match="_participant"):
+        start_for(p, str(bare), scale=True)
+    doc = {"participant": "WBDS20", "start": "closest", "scale_start": True,
+           "stage": [{"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}]}]}
+    with pytest.raises(ScenarioError, match="scale_start"):
+        parse_scenario(doc, tmp_path)
+    doc.update(start="w.json")
+    s = parse_scenario(doc, tmp_path)
+    assert s.scale_start and s.as_json()["scale_start"] is True
+    doc.pop("scale_start")
+    assert "scale_start" not in parse_scenario(doc, tmp_path).as_json()
