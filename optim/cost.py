@@ -13,7 +13,9 @@ A :class:`Cost` has
 * ``trials`` (:class:`optim.evaluate.Trial`): the robustness checks, each a simulation of the
   design (several bodies, initial speeds, the step, the duration).  They run in order until one
   does not complete (the worse case is then known); each objective and constraint is its worst
-  (largest) value over the trials run;
+  (largest) value over the trials run.  With ``combine = "mean"`` every trial runs and each
+  objective is its mean over them (constraints stay the worst): a robust search's trials of
+  pushes and steps then count how many a design survives instead of stopping at the first fall;
 * ``perturb`` (:class:`Perturbation`, optional): robustness to the design's own parameters.
   When every trial completed, ``n`` copies of the design moved by a normal draw of SD ``sigma``
   in unit coordinates (:func:`optim.space.perturbations`) run the first trial, and each objective
@@ -99,6 +101,10 @@ def _sum(terms: Weighted, run: Run, cost: Cost, start: float = 0.0) -> float:
     return total
 
 
+#: the ways a cost combines its trials (:attr:`Cost.combine`)
+COMBINE = ("worst", "mean")
+
+
 @dataclass(frozen=True)
 class Perturbation:
     """``n`` perturbed copies of SD ``sigma`` (unit coordinates), weighted by ``weight``."""
@@ -125,17 +131,25 @@ class Cost:
     shape_weights: tuple[tuple[str, float], ...] = field(default=())
     #: a user's reference data (CSV, docs/reference-data.md) for R of eq. 14; None: Winter 1991
     reference: str | None = None
+    #: how the trials' objective values combine: "worst" (the largest; the trials stop at the first
+    #: that does not complete) or "mean" (every trial runs; a robust search's graded count of the
+    #: perturbations a design survives)
+    combine: str = "worst"
 
     def __post_init__(self) -> None:
         if not self.objectives:
             raise ValueError("a cost needs at least one objective")
         if not self.trials:
             raise ValueError("a cost needs at least one trial")
+        if self.combine not in COMBINE:
+            raise ValueError(f"combine = {self.combine!r}: must be one of {list(COMBINE)}")
 
     def as_json(self) -> dict:
         d = asdict(self)
         if d["reference"] is None:  # the shipped data: stored as before the field existed
             del d["reference"]
+        if d["combine"] == "worst":  # as stored before the field existed
+            del d["combine"]
         for t in d["trials"]:  # level ground: stored as before the ground field existed
             if not t["ground"]:
                 del t["ground"]
@@ -156,7 +170,7 @@ class Cost:
                    mechanism_max=d.get("mechanism_max"), shape_weight=float(d.get("shape_weight", 0.0)),
                    mechanism_weights=tuple(tuple(p) for p in d.get("mechanism_weights", ())),
                    shape_weights=tuple(tuple(p) for p in d.get("shape_weights", ())),
-                   reference=d.get("reference"))
+                   reference=d.get("reference"), combine=d.get("combine", "worst"))
 
 
 # ----------------------------------------------------------------------------- evaluation
@@ -190,15 +204,18 @@ def evaluate_cost(cost: Cost, u: np.ndarray, simulate: Callable[[np.ndarray, Tri
     (``n_trials``: at most that many, for failures evaluated without simulating)."""
     u = np.asarray(u, float)
     runs: list[Run] = []
+    mean = cost.combine == "mean"
     for trial in cost.trials[:n_trials]:
         runs.append(simulate(u, trial))
-        if not runs[-1].completed:
+        if not runs[-1].completed and not mean:
             break
-    F = np.array([max(o.value(r, cost) for r in runs) for o in cost.objectives])
+    agg = np.mean if mean else max
+    F = np.array([agg([o.value(r, cost) for r in runs]) for o in cost.objectives])
     G = np.array([max(c.value(r, cost) for r in runs) for c in cost.constraints])
     perturbed: list[Run] = []
     p = cost.perturb
-    if p is not None and p.n > 0 and p.sigma > 0 and len(runs) == len(cost.trials) and all(r.completed for r in runs):
+    ran = runs[:1] if mean else runs  # "mean": the copies run once the first trial walked
+    if p is not None and p.n > 0 and p.sigma > 0 and len(runs) == len(cost.trials) and all(r.completed for r in ran):
         perturbed = [simulate(up, cost.trials[0]) for up in perturbations(u, p.sigma, p.n)]
         excess = [np.mean([max(o.value(r, cost) - f, 0.0) for r in perturbed]) for o, f in zip(cost.objectives, F)]
         F = F + p.weight * np.array(excess)

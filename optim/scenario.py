@@ -31,6 +31,7 @@ relative to the file)::
     # trunk, slope_deg = 2.0, ground = [[x, height], ...] knots (m; e.g. a 2-cm step at 8 m:
     # [[8.0, 0.0], [8.01, 0.02]]) (neuromech.environment): e.g. {push = [[8.0, 0.1, 100.0]]}
     perturb = {sigma = 0.01, n = 2, weight = 0.5}   # optional robustness to the parameters
+    combine = "worst"             # or "mean": every trial runs, objectives averaged over them
     [[stage.objectives]]          # one objective: named, weighted terms (optim/terms.py)
     walk = {band = 5.0, cot = 0.1, one_minus_r = 2.0, mechanism = 1.0, shape = 1.0}
     walk_cap = 2.9
@@ -108,7 +109,8 @@ class ScenarioError(ConfigError):
 TOP_KEYS = ("participant", "start", "scale_start", "params", "stage", *BACKEND_KEYS)
 STAGE_KEYS = ("name", "algorithm", "seed", "pop_size", "sigma", "start_sigma", "restarts", "duration", "dt", "band",
               "stride_s", "trials", "perturb", "objectives", "constraints", "mechanism_max", "shape_weight",
-              "mechanism_weights", "shape_weights", "budget", "design", "reference", "continuation")
+              "mechanism_weights", "shape_weights", "budget", "design", "reference", "continuation",
+              "combine")
 CONTINUATION_KEYS = ("param", "from", "to", "stages", "width")
 BUDGET_KEYS = ("stall_generations", "generations", "evaluations", "time_s", "target", "walkers")
 TRIAL_KEYS = ("body", "speed", "dt", "duration", "push", "slope_deg", "ground")
@@ -329,6 +331,12 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
         ckw["perturb"] = Perturbation(sigma=number_field(f"{where}.perturb.sigma", p["sigma"], 0.0, 1.0, lo_open=True),
                                       n=int_field(f"{where}.perturb.n", p["n"], 1, 1000),
                                       weight=number_field(f"{where}.perturb.weight", p["weight"], 0.0, math.inf))
+    if "combine" in d:
+        from optim.cost import COMBINE
+
+        if d["combine"] not in COMBINE:
+            raise ScenarioError(f"{where}.combine = {d['combine']!r}: must be one of {list(COMBINE)}")
+        ckw["combine"] = d["combine"]
     if "mechanism_max" in d:
         ckw["mechanism_max"] = number_field(f"{where}.mechanism_max", d["mechanism_max"], 0.0, math.inf)
     if "shape_weight" in d:

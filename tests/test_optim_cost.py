@@ -163,3 +163,21 @@ def test_the_penalties_part_weights_are_data_a_cost_may_override() -> None:
     run = Run(Trial(), metrics(), res)
     cost = Cost(objectives=(Objective.of("mechanism"),), mechanism_weights=(("early_force", 0.0),))
     assert terms.TERMS["mechanism"](run, cost) == run.penalty("mechanism", weights={"early_force": 0.0})
+
+
+def test_a_mean_cost_runs_every_trial_and_averages_where_the_worst_stops_at_the_first_fall() -> None:
+    trials = (Trial(speed=1.3), Trial(speed=1.25), Trial(speed=1.4))
+    obj = Objective(walk=weighted({"eq12": 10.0}), fall=weighted({"short": 2.0}), walk_cap=2.9, fall_base=3.0)
+    outcomes = {trials[0]: metrics(cot=0.1), trials[1]: metrics(status="fell", t=5.0), trials[2]: metrics(cot=0.2)}
+    seen: list = []
+    worst = evaluate_cost(Cost(objectives=(obj,), trials=trials), np.zeros(28), fake_simulator(outcomes, seen))
+    assert seen == list(trials[:2]) and worst.F[0] == pytest.approx(3.0 + 2.0 * 0.75)
+    seen.clear()
+    mean_cost = Cost(objectives=(obj,), trials=trials, combine="mean")
+    mean = evaluate_cost(mean_cost, np.zeros(28), fake_simulator(outcomes, seen))
+    assert seen == list(trials) and not mean.walks
+    assert mean.F[0] == pytest.approx((1.0 + 3.0 + 2.0 * 0.75 + 2.0) / 3)
+    assert Cost.from_json(mean_cost.as_json()) == mean_cost and mean_cost.as_json()["combine"] == "mean"
+    assert "combine" not in Cost(objectives=(obj,)).as_json()          # stored as before the field
+    with pytest.raises(ValueError, match="combine"):
+        Cost(objectives=(obj,), combine="best")

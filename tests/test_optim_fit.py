@@ -168,6 +168,7 @@ def test_the_documented_scenario_example_parses_into_its_stages(tmp_path: Path) 
     (('name = "nsga"', 'name = "walk"'), "stage names"),
     (('objectives = ["eq12", "eq14"]', 'objectives = ["eq12", "cot_of_nothing"]'), "cot_of_nothing"),
     (("pop_size = 4", "pop_size = 4\nrestarts = 2"), "stage[1].restarts: only a cma stage"),
+    (("pop_size = 4", "pop_size = 4\ncombine = \"best\""), ".combine = 'best'"),
 ])
 def test_a_bad_scenario_field_is_refused_by_name(change: tuple[str, str], field: str, tmp_path: Path, capsys) -> None:
     folder = _folder(tmp_path)
