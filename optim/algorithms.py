@@ -43,6 +43,9 @@ class Stage:
     start_sigma: float = 0.0
     restarts: int = 0  #: cma: restarts from the best after its own tolerances stop it (pop doubled each)
     design: tuple[tuple[str, float, float], ...] = ()  #: :func:`optim.space.design_scaling`
+    #: a body on the way to the participant's: ``(from_body, alpha)``, the body parameters
+    #: ``(1 - alpha) from + alpha participant`` (:func:`optim.fit.blended_body`); None: the participant's
+    body_blend: tuple[str, float] | None = None
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -52,7 +55,8 @@ class Stage:
         """What a resume must match (the budget may change)."""
         return {"algorithm": self.algorithm, "seed": self.seed, "pop_size": self.pop_size,
                 **({"sigma": self.sigma, **({"restarts": self.restarts} if self.restarts else {})}
-                   if self.algorithm == "cma" else {"start_sigma": self.start_sigma})}
+                   if self.algorithm == "cma" else {"start_sigma": self.start_sigma}),
+                **({"body_blend": list(self.body_blend)} if self.body_blend else {})}
 
 
 def initial_population(stage: Stage, problem, starts: list[np.ndarray]):

@@ -151,7 +151,9 @@ def fit(scenario: Scenario, out: str | Path, log=None, command: str | None = Non
     values, summaries = start["values"], []
     opt_file = out / "optimum.json"
     for stage in scenario.stages:
-        spec = ProblemSpec(participant=scenario.participant, fixed=fixed, cost=stage.cost, design=stage.design)
+        body = blended_body(stage.body_blend, scenario.participant) if stage.body_blend else {}
+        stage_fixed = tuple(sorted({**dict(fixed), **body}.items()))
+        spec = ProblemSpec(participant=scenario.participant, fixed=stage_fixed, cost=stage.cost, design=stage.design)
         summaries.append(_fit_stage(scenario, stage, spec, out, values, log, command))
         values = json.loads((out / stage.name / "best.json").read_text())["values"]
     band = scenario.stages[-1].cost.band
@@ -170,11 +172,26 @@ def fit(scenario: Scenario, out: str | Path, log=None, command: str | None = Non
     return info
 
 
+def blended_body(blend: tuple[str, float], participant: str | None) -> dict[str, float]:
+    """The body parameters ``(1 - alpha) from + alpha participant`` of ``blend = (from, alpha)``
+    (``from``: a shipped name or "nominal"), as ``{name: value}`` overriding the participant's: a
+    body continuation's stage (``continuation = {param = "body", ...}``, :mod:`optim.scenario`)."""
+    from eom.params import BODY_PARAMS
+    from optim.problem import base_params
+
+    src, alpha = blend
+    a = base_params(None if src.lower() == "nominal" else src)
+    b = base_params(participant)
+    return {s.name: float((1.0 - alpha) * a[i] + alpha * b[i]) for i, s in enumerate(BODY_PARAMS)}
+
+
 def _fit_stage(scenario: Scenario, stage, spec, out: Path, start: dict[str, float], log, command: str | None) -> dict:
     """Run (resume, or skip when done) one stage of a fit from ``start``; its summary.  Writes the
     stage's ``best.json``, ``summary.json`` and ``done``, and ``optimum.json`` at the first walker
-    and from the stage's best walker."""
+    and from the stage's best walker -- not for a stage on a blended body (``body_blend``), whose
+    walkers walk another body than the participant's."""
     folder, opt_file = out / stage.name, out / "optimum.json"
+    own_body = stage.body_blend is None
     if (folder / "done").exists():
         summary = json.loads((folder / "summary.json").read_text())
         print(f"== {stage.name}: done before ({summary['stop']})", file=log, flush=True)
@@ -184,7 +201,7 @@ def _fit_stage(scenario: Scenario, stage, spec, out: Path, start: dict[str, floa
           file=log, flush=True)
 
     def first_walker(walker: dict[str, float]) -> None:  # a walker on disk as soon as there is one
-        if not opt_file.exists():
+        if own_body and not opt_file.exists():
             _write_json(opt_file, optimum_values(scenario, walker))
 
     try:
@@ -196,7 +213,7 @@ def _fit_stage(scenario: Scenario, stage, spec, out: Path, start: dict[str, floa
     best = _stage_best(stage, folder)
     _write_json(folder / "best.json", best)
     _write_json(folder / "summary.json", summary)
-    if best["walker"]:
+    if best["walker"] and own_body:
         _write_json(opt_file, optimum_values(scenario, best["values"]))
     (folder / "done").write_text(stage.name + "\n")
     return summary

@@ -257,6 +257,8 @@ def expand_continuation(d: dict, i: int) -> list[dict]:
     if not isinstance(c, dict):
         raise ScenarioError(f"{where} = {c!r}: must be a table {{param, from, to, stages, width}}")
     check_fields(c, CONTINUATION_KEYS, where)
+    if c.get("param") == "body":
+        return _body_continuation(d, c, where)
     for key in ("param", "from", "to", "stages"):
         if key not in c:
             raise ScenarioError(f"{where}.{key}: missing")
@@ -279,6 +281,37 @@ def expand_continuation(d: dict, i: int) -> list[dict]:
     return out
 
 
+def _body_continuation(d: dict, c: dict, where: str) -> list[dict]:
+    """``continuation = {param = "body", from = BODY, stages = n}``: n stages on bodies blended
+    from ``BODY`` (a shipped name or "nominal") to the fit's participant, ``alpha = k / n``, the
+    last on the participant's own body."""
+    from optim.problem import base_params
+
+    for key in ("from", "stages"):
+        if key not in c:
+            raise ScenarioError(f"{where}.{key}: missing")
+    extra = sorted(set(c) - {"param", "from", "stages"})
+    if extra:
+        raise ScenarioError(f"{where}: {extra} not allowed with param = 'body' (allowed: from, stages)")
+    src = c["from"]
+    try:
+        if not isinstance(src, str):
+            raise ValueError("must be a shipped participant's name or 'nominal'")
+        base_params(None if src.lower() == "nominal" else src)
+    except (ValueError, OSError) as e:
+        raise ScenarioError(f"{where}.from = {src!r}: {e}") from None
+    n = int_field(f"{where}.stages", c["stages"], 1, 100)
+    base_name, seed = d.get("name", "stage"), d.get("seed", 0)
+    out = []
+    for k in range(1, n + 1):
+        e = {key: v for key, v in d.items() if key != "continuation"}
+        e.update(name=f"{base_name}{k:02d}", seed=seed + k - 1)
+        if k < n:
+            e["_body_blend"] = (src, k / n)
+        out.append(e)
+    return out
+
+
 def parse_stage(d: dict, base: Path, i: int) -> Stage:
     """One ``[[stage]]`` table (module docstring)."""
     from neuromech.mechanisms import MECHANISM_WEIGHTS, SHAPE_WEIGHTS
@@ -286,6 +319,8 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
     where = f"stage[{i}]"
     if not isinstance(d, dict):
         raise ScenarioError(f"{where}: must be a table")
+    blend = d.get("_body_blend")  # set by a body continuation (_body_continuation), not by a file
+    d = {k: v for k, v in d.items() if k != "_body_blend"}
     check_fields(d, STAGE_KEYS, where)
     for key in ("name", "algorithm", "objectives"):
         if key not in d:
@@ -374,6 +409,8 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
         raise ScenarioError(f"{where}.objectives: CMA-ES minimises one objective, got {len(kw['cost'].objectives)}")
     if kw["algorithm"] == "cma" and kw["cost"].constraints:
         raise ScenarioError(f"{where}.constraints: CMA-ES takes none (put the terms in its objective)")
+    if blend is not None:
+        kw["body_blend"] = (str(blend[0]), float(blend[1]))
     return Stage(**kw)
 
 

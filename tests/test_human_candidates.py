@@ -129,3 +129,30 @@ def test_the_candidate_with_a_human_hip_flexor_tendon_walks_cheaper_with_recipro
     q[PARAM_INDEX["swing_reciprocal"]] = 0.0
     off = simulate(q, 20.0)
     assert off.completed and metrics.summarize(off)["cot_J_per_N_m"]["krishnaswamy2011"] > cot + 0.1
+
+
+@pytest.fixture(scope="module")
+def human_soleus_walk():
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+
+    return simulate(load_params(ROBUST.with_name("human_soleus.json"), None), 20.0)
+
+
+def test_the_human_soleus_candidate_meets_the_cot_grf_trunk_hip_and_tendon_targets(human_soleus_walk):
+    # session 7 (docs/energetics.md): human tendons, a human soleus (3-5 cm fibres), and the ankle,
+    # not the hip, doing the most positive work; it still misses the ankle work (>= 0.35 J/kg), the
+    # hip work (<= 0.25) by a little, and R >= 0.95 (results/human_candidates/README.md)
+    from neuromech.params import PARAM_INDEX, tendon_strain_at_fmax
+
+    res = human_soleus_walk
+    s = metrics.summarize(res)
+    assert res.completed and 1.2 <= s["speed_m_s"] <= 1.35
+    h = M.human_measures_of(res, 5.0)
+    assert h["cot"] <= 0.30 and s["cot_J_per_N_m"]["krishnaswamy2011"] <= 0.30
+    assert h["peak_grf_bw"] <= 1.5 and h["pitch_abs_deg"] <= 6.0 and h["hip_mean_abs_diff_deg"] <= 5.0
+    assert h["ankle_work_pos_J_per_kg"] > h["hip_work_pos_J_per_kg"]
+    assert h["limit_work_J_per_kg"] <= 0.05
+    assert max(tendon_strain_at_fmax(res.p).values()) <= 0.10
+    assert 0.03 <= res.p[PARAM_INDEX["APF_l_opt"]] <= 0.05
+    assert abs(s["energy_balance"]["residual_fraction"]) < 0.01 and s["energy_balance"]["fibre_net_J_per_stride"] > 0

@@ -253,3 +253,67 @@ def test_every_committed_scenario_parses_and_its_start_file_exists(path: Path) -
     assert s.stages and all(st.cost.trials for st in s.stages)
     if s.start not in ("closest", "nominal"):
         assert Path(s.start).is_file(), s.start
+
+
+BODY_CONTINUATION = """
+participant = "me.toml"
+start = "nominal"
+backend = "serial"
+
+[[stage]]
+name = "morph"
+algorithm = "cma"
+pop_size = 4
+sigma = 0.02
+duration = 0.3
+band = [0.5, 2.0]
+continuation = {param = "body", from = "nominal", stages = 3}
+[[stage.objectives]]
+walk = {band = 5.0}
+[stage.budget]
+generations = 1
+"""
+
+
+def test_a_body_continuation_walks_blended_bodies_and_writes_the_optimum_only_on_the_participants(
+        tmp_path: Path, monkeypatch) -> None:
+    import json
+
+    import optim.fit as F
+    from eom.params import BODY_PARAMS
+    from optim.problem import base_params
+    from optim.scenario import load_scenario
+
+    (tmp_path / "me.toml").write_text(ME)
+    (tmp_path / "fit.toml").write_text(BODY_CONTINUATION)
+    s = load_scenario(tmp_path / "fit.toml")
+    assert [st.name for st in s.stages] == ["morph01", "morph02", "morph03"]
+    assert [st.body_blend for st in s.stages] == [("nominal", 1 / 3), ("nominal", 2 / 3), None]
+    assert s.as_json()["stages"][0]["body_blend"] == ["nominal", 1 / 3] and "body_blend" not in s.as_json()["stages"][2]
+    me, nom = base_params(str(tmp_path / "me.toml")), base_params(None)
+    half = F.blended_body(("nominal", 0.5), str(tmp_path / "me.toml"))
+    for i, spec in enumerate(BODY_PARAMS):
+        assert half[spec.name] == pytest.approx(0.5 * (me[i] + nom[i]))
+    assert F.blended_body(("nominal", 0.0), str(tmp_path / "me.toml")) == {b.name: float(nom[i])
+                                                                            for i, b in enumerate(BODY_PARAMS)}
+    bodies, writes = [], []
+    real_stage, real_write = F._fit_stage, F._write_json
+
+    def spy_stage(scenario, stage, spec, *a, **k):
+        bodies.append(dict(spec.fixed).get("m_thigh"))
+        return real_stage(scenario, stage, spec, *a, **k)
+
+    def spy_write(path, data):
+        if Path(path).name == "optimum.json":
+            writes.append(len(bodies))
+        return real_write(path, data)
+
+    monkeypatch.setattr(F, "_fit_stage", spy_stage)
+    monkeypatch.setattr(F, "_write_json", spy_write)
+    F.fit(s, tmp_path / "out", log=open(tmp_path / "log.txt", "w"))
+    thigh = [b.name for b in BODY_PARAMS].index("m_thigh")
+    assert me[thigh] != nom[thigh]
+    assert bodies[:2] == pytest.approx([nom[thigh] + (me[thigh] - nom[thigh]) * a for a in (1 / 3, 2 / 3)])
+    assert bodies[2] is None
+    assert writes and all(n == 3 for n in writes)   # optimum.json only from the participant's own body
+    assert json.loads((tmp_path / "out" / "scenario.json").read_text())["stages"][1]["body_blend"][1] == 2 / 3
