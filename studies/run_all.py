@@ -15,6 +15,7 @@ participant (default: the nine WBDS participants), re-simulates each optimum onc
 ``table4``             stiffness re-optimisation (Ipopt), per unit and participant
 ``efficiency``         eqs. (19)-(21)
 ``cot_models``         COT under the three metabolic models
+``human_targets``      issue 15's human targets (COT, GRF, trunk, hip, ankle vs hip work, tendons)
 ``soleus``             soleus feedback contributions
 ``correlations``       R of angles, torques, GRF
 ``fig3`` ... ``fig6``  PNG figures (fig4-6 for the representative and every walking participant)
@@ -41,8 +42,8 @@ from pathlib import Path
 
 from studies.common import Col, Study, Table, parse, parser, study_from_args
 
-ITEMS = ("table1", "table2", "table3", "table4", "efficiency", "cot_models", "soleus", "correlations",
-         "fig3", "fig4", "fig5", "fig6")
+ITEMS = ("table1", "table2", "table3", "table4", "efficiency", "cot_models", "human_targets", "soleus",
+         "correlations", "fig3", "fig4", "fig5", "fig6")
 #: items run only when asked for (``--perturbations``, or by name in ``--only``): they take minutes
 OPTIONAL_ITEMS = ("perturbations",)
 
@@ -76,6 +77,7 @@ def headline(out: Path) -> list[str]:
     """Mean ± SD lines of the main quantities, read back from the written JSON tables."""
     picks = [("table2_gait", ("speed", "step_length", "stride_time", "cot")),
              ("cot_models", ("umberger2003", "bhargava2004")),
+             ("human_targets", ("met",)),
              ("correlations", ("r_mean", "torque_ankle", "grf_y")),
              ("table3_energetics", ("ankle_knee_J", "knee_hip_J", "recovery_elastic")),
              ("efficiency", ("eta19", "eta20", "eta21")), ("soleus", ("force", "peak_force")),

@@ -102,7 +102,7 @@ def _table(out: Path, name: str) -> dict:
 
 EXPECTED = ["status", "table1_participants", "table1_parameters", "table1_optimisation", "table2_gait",
             "table3_energetics", "table4_stiffness", "table4_units", "table4_cot", "efficiency", "cot_models",
-            "soleus", "correlations", "fig6_peaks"]
+            "human_targets", "soleus", "correlations", "fig6_peaks"]
 
 
 def test_run_all_writes_every_table_and_figure(study_run):
@@ -318,3 +318,23 @@ def test_index_prints_mean_and_sd_at_one_precision() -> None:
     assert mean_sd_text(1.34, 0.0156) == "1.34 ± 0.02"
     assert mean_sd_text(0.736, 0.049) == "0.736 ± 0.049"
     assert mean_sd_text(0.5, None) == "0.5 ± n/a"
+
+
+def test_the_human_targets_table_measures_each_walker_and_counts_the_targets_it_meets(study_run):
+    from neuromech.inputs import load_params
+    from neuromech.params import tendon_strain_at_fmax
+    from studies.common import body_vector
+    from studies.human_targets import TARGETS
+
+    results, out, rc, _ = study_run
+    doc = _table(out, "human_targets")
+    row = doc["by_label"]["nominal"]["values"]
+    p = load_params(results / "nominal" / "optimum.json", body_vector("nominal"))
+    assert row["tendon_strain_max"] == pytest.approx(max(tendon_strain_at_fmax(p).values()))
+    met = sum(row[k] is not None and bool(test(row[k])) for k, _, _, _, test in TARGETS)
+    assert row["met"] == met < len(TARGETS)
+    # a 3-s run has no strides after 5 s: the human measures are n/a and the note says why
+    assert row["cot"] is None and "human measures from 5 s" in doc["by_label"]["nominal"]["note"]
+    for name in ("WBDS01", "WBDS04", "WBDS05"):          # falls, missing, invalid: n/a with the reason
+        r = doc["by_label"][name]
+        assert all(v is None for v in r["values"].values()) and r["note"]
