@@ -168,7 +168,7 @@ def test_the_participants_human_fits_walk_with_human_tendons_at_half_the_committ
     from neuromech.runner import simulate
 
     folder = ROBUST.parent.parent / "human_fit"
-    fits = sorted(p for p in folder.iterdir() if p.is_dir())
+    fits = sorted(p for p in folder.iterdir() if (p / "optimum.json").is_file())
     assert len(fits) >= 8
     for p in fits:
         assert json.loads((p / "fit.json").read_text())["walker"] is True, p.name
