@@ -169,7 +169,7 @@ def test_the_participants_human_fits_walk_with_human_tendons_at_half_the_committ
 
     folder = ROBUST.parent.parent / "human_fit"
     fits = sorted(p for p in folder.iterdir() if (p / "optimum.json").is_file())
-    assert len(fits) >= 8
+    assert len(fits) == 10                   # the nine WBDS participants and p01
     for p in fits:
         assert json.loads((p / "fit.json").read_text())["walker"] is True, p.name
     part = load_participant("WBDS11")
