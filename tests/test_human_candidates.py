@@ -181,3 +181,16 @@ def test_the_participants_human_fits_walk_with_human_tendons_at_half_the_committ
     assert s["cot_J_per_N_m"]["krishnaswamy2011"] < 0.55 * before
     assert max(tendon_strain_at_fmax(res.p).values()) <= 0.10 + 1e-9
     assert M.human_measures_of(res, 5.0)["peak_grf_bw"] <= 1.5
+
+
+def test_the_robust_physical_candidate_recovers_from_100_n_pushes_its_start_falls_to():
+    # session 7: the robust search (combine = "mean") bought the 100 N x 0.1 s pushes
+    from neuromech.environment import Push
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+
+    robust = load_params(ROBUST.with_name("robust_physical.json"), None)
+    start = load_params(ROBUST.with_name("human_soleus.json"), None)
+    pushes = [Push(8.0, 0.1, 100.0), Push(8.33, 0.1, -100.0)]
+    assert all(simulate(robust, 14.0, perturbations=[p]).completed for p in pushes)
+    assert not any(simulate(start, 14.0, perturbations=[p]).completed for p in pushes)
