@@ -180,8 +180,7 @@ def blended_body(blend: tuple[str, float], participant: str | None) -> dict[str,
     from optim.problem import base_params
 
     src, alpha = blend
-    a = base_params(None if src.lower() == "nominal" else src)
-    b = base_params(participant)
+    a, b = base_params(src), base_params(participant)
     return {s.name: float((1.0 - alpha) * a[i] + alpha * b[i]) for i, s in enumerate(BODY_PARAMS)}
 
 

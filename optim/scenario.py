@@ -270,15 +270,19 @@ def expand_continuation(d: dict, i: int) -> list[dict]:
     lo0, lo1 = (number_field(f"{where}.{k}", c[k], max(spec.lower, 1e-300), spec.upper) for k in ("from", "to"))
     n = int_field(f"{where}.stages", c["stages"], 1, 100)
     width = number_field(f"{where}.width", c.get("width", 1.35), 1.0 + 1e-9, 100.0)
-    base_name, seed = d.get("name", "stage"), d.get("seed", 0)
     out = []
     for k in range(n):
         lo = lo0 * (lo1 / lo0) ** (k / (n - 1)) if n > 1 else lo1
-        e = {key: v for key, v in d.items() if key != "continuation"}
-        e.update(name=f"{base_name}{k + 1:02d}", seed=seed + k,
-                 design={**d.get("design", {}), name: [lo, min(width * lo, spec.upper)]})
-        out.append(e)
+        out.append(_stage_copy(d, k, design={**d.get("design", {}), name: [lo, min(width * lo, spec.upper)]}))
     return out
+
+
+def _stage_copy(d: dict, k: int, **changes) -> dict:
+    """Stage ``k`` (from 0) of a continuation of the ``[[stage]]`` table ``d``: ``d`` without its
+    ``continuation``, named ``name`` + ``k + 1`` (two digits), seeded ``seed + k``, with ``changes``."""
+    e = {key: v for key, v in d.items() if key != "continuation"}
+    e.update(name=f"{d.get('name', 'stage')}{k + 1:02d}", seed=d.get("seed", 0) + k, **changes)
+    return e
 
 
 def _body_continuation(d: dict, c: dict, where: str) -> list[dict]:
@@ -297,19 +301,11 @@ def _body_continuation(d: dict, c: dict, where: str) -> list[dict]:
     try:
         if not isinstance(src, str):
             raise ValueError("must be a shipped participant's name or 'nominal'")
-        base_params(None if src.lower() == "nominal" else src)
+        base_params(src)
     except (ValueError, OSError) as e:
         raise ScenarioError(f"{where}.from = {src!r}: {e}") from None
     n = int_field(f"{where}.stages", c["stages"], 1, 100)
-    base_name, seed = d.get("name", "stage"), d.get("seed", 0)
-    out = []
-    for k in range(1, n + 1):
-        e = {key: v for key, v in d.items() if key != "continuation"}
-        e.update(name=f"{base_name}{k:02d}", seed=seed + k - 1)
-        if k < n:
-            e["_body_blend"] = (src, k / n)
-        out.append(e)
-    return out
+    return [_stage_copy(d, k, **({"_body_blend": (src, (k + 1) / n)} if k < n - 1 else {})) for k in range(n)]
 
 
 def parse_stage(d: dict, base: Path, i: int) -> Stage:

@@ -118,5 +118,4 @@ def start_for(p: np.ndarray, start: str = "closest", scale: bool = False) -> tup
     body = (read_param_json(start).get(BODY_KEY) or {}).get("name")
     if not body:
         raise ValueError(f"{start}: scale_start needs the body the walker was found for ({BODY_KEY}.name)")
-    src = None if str(body).lower() == "nominal" else str(body)
-    return scale_values(values, base_params(src), p), f"{start} (found for {body}), scaled"
+    return scale_values(values, base_params(str(body)), p), f"{start} (found for {body}), scaled"
