@@ -261,51 +261,64 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
-#: Nominal values of the 28 optimisation parameters: a walker found by the walk search of the time
-#: (``studies/walk_search.py``, since moved into ``optim/``: a CMA-ES stage of ``python -m optim.fit``)
-#: (CMA-ES; cost: the worse of several 20-s simulations, scoring falls by time walked and
-#: completed walks by the speed band 1.2-1.35 m/s, COT, R of the joint angles, the paper's
-#: mechanisms and the stance shape, ``neuromech.mechanisms.mechanism_penalty`` and
-#: ``shape_penalty``).  Runs: s3 -> s4 (a length-driven-soleus walker) -> s6, s7 (force-driven
-#: soleus, mechanism penalty, half-step check; the previous shipped set) -> s8-s10 (plus the
-#: stance-shape penalty: soleus force peak 0.5-0.9 F_max at 40-60 %, loading-response knee
-#: flexion loading the KE clutch, stance 58-64 %, R weight 2) -> s11 (initial speeds 1.25 and
-#: 1.4 m/s) -> s12 (and dt = 0.1 ms), about 22,000 evaluations in all from the
-#: literature/assumed values, which fall after 1.2 s.  On the nominal body it walks 20 s and 40 s
-#: at 1.24-1.26 m/s, also at dt = 0.25 and 0.1 ms; see the README, "State of the model".
+#: Nominal values of the walker's parameters that differ from the literature/assumed values of the
+#: table: the shipped nominal walker (since session 8, issue 15), found by CMA-ES searches through
+#: ``python -m optim.fit`` for a walker that spends energy, propels itself and loads the ground like a
+#: person: human Hill tendons (<= 10 % strain at F_max), a human soleus fibre (3 cm), reciprocal
+#: inhibition of the swing hip muscles, a soleus driven by force feedback.  The chain of scenarios
+#: (``optim/scenarios/``): human_stiff_hf -> human_physical -> human_soleus -> human_paper ->
+#: human_paper_force (its continuation's best, stage gl05; ``results/human_candidates/human_force.json``),
+#: about 36,000 evaluations (and ~20,000 in sessions 5-6 before them) from the set shipped before
+#: (``results/previous/nominal.json``, the
+#: paper-replication walk search's, COT 0.82, heel strikes of 9 BW).  On the nominal body it walks
+#: 20 s at 1.22 m/s (COT 0.307), 60 s, and at dt = 0.25 ms; docs/energetics.md has its measures.
 #: The value each replaces is kept in the source string.  Full precision: the outcome of a walker
 #: is sensitive to the last digits.
 TUNED: dict[str, float] = {
-    "APF_f_max": 2770.4359521944048,  # was 4000
-    "APF_l_opt": 0.02362291010663357,  # was 0.04
-    "APF_k": 147806.15170485803,  # was 384615
-    "HE_k": 921559.3533878835,  # was 288462
-    "HF_k": 52977.45284686336,  # was 500000
-    "AD_k": 97140.17153286406,  # was 100000
-    "AKP_k": 10313.642587866629,  # was 94100
-    "KE_k": 87193.24706186508,  # was 59800
-    "KF_k": 144.23210619556917,  # was 13700
-    "KHP_k": 16553.10993436252,  # was 22900
-    "KHA_k": 9238.544843369802,  # was 12700
-    "lig_k": 39.18873258677208,  # was 280
-    "lig_angle": 0.24179803858140358,  # was 0
-    "APF_G_F": 4.2292669530688425,  # was 1.2
-    "APF_G_V": 3.731140752732603,  # was 0.5
-    "APF_G_L": 3.329826573127808,  # was 0.5
-    "APF_F_thr": 0.0015545167013598996,  # was 0
-    "APF_l_thr": 0.6667816560895748,  # was 1
-    "hat_Kp": 4.295947946385176,  # was 1.91
-    "hat_Kd": 0.6140851387945169,  # was 0.2
-    "hat_ref": 0.08924252021748658,  # was 0.105
-    "thigh_Kp": 4.055110053889517,  # was 2
-    "thigh_Kd": 0.9786017747194973,  # was 0.3
-    "thigh_ref1": 1.4756043823268454,  # was 0.45
-    "thigh_retract": 1.2551998634117714,  # was 0.1
-    "ankle_Kp": 20.863363987423984,  # was 5
-    "ankle_ref": -0.2631856993261462,  # was 0
-    "knee_ref": 0.9141401604216912,  # was 0.6
+    "APF_f_max": 4630.180593821633,  # was 4000
+    "APF_l_opt": 0.030022370063879877,  # was 0.04
+    "APF_k": 178532.3880259856,  # was 384600
+    "HE_k": 158527.90485019927,  # was 288500
+    "HF_k": 201244.98591721634,  # was 500000
+    "AD_k": 137871.24289598348,  # was 100000
+    "AKP_k": 7729.643716796564,  # was 94100
+    "KE_k": 56374.021655990735,  # was 59800
+    "KF_k": 16.892518739764526,  # was 13700
+    "KHP_k": 20928.761245742353,  # was 22900
+    "KHA_k": 127.00018114082198,  # was 12700
+    "lig_k": 183.5009524367729,  # was 280
+    "lig_angle": -0.17432580969860095,  # was 0
+    "APF_G_F": 3.951520007654279,  # was 1.2
+    "APF_G_V": 1.601988458260418,  # was 0.5
+    "APF_G_L": 0.5999553195732295,  # was 0.5
+    "APF_F_thr": 0.06690730713101732,  # was 0
+    "APF_l_thr": 0.644519125921628,  # was 1
+    "hat_Kp": 3.4434504564742645,  # was 1.91
+    "hat_Kd": 0.6105426788017312,  # was 0.2
+    "hat_ref": -0.04049269621977212,  # was 0.105
+    "hip_S0": 0.013634746078645812,  # was 0.05
+    "hip_S0_swing": 0.048079248988953785,  # was 0.05
+    "swing_hf_GL": 1.298136703819938,  # was 0
+    "swing_hf_loff": 0.745483720449418,  # was 0.65
+    "swing_hf_back": 0.7747712112495214,  # was 1
+    "swing_lean_k": 0.7672526998947755,  # was 0
+    "swing_reciprocal": 0.9591128672255584,  # was 0
+    "thigh_Kp": 0.907584104874256,  # was 2
+    "thigh_Kd": 0.24732589089053736,  # was 0.3
+    "thigh_ref1": 0.6919909226738532,  # was 0.45
+    "swing_late_dref": 0.5512611331499262,  # was 0
+    "swing_fp_kv": -0.12918277922153376,  # was 0
+    "swing_fp_kd": 0.6440047019748225,  # was 0
+    "thigh_retract": 0.6164505702947487,  # was 0.1
+    "ankle_Kp": 9.177014455581407,  # was 5
+    "ankle_swing_tau": 0.30090604279288935,  # was 0
+    "ankle_ref": 0.18391714640490697,  # was 0
+    "knee_ref": 0.7173849223680208,  # was 0.6
+    "contact_vy_max": 0.03649382422317938,  # was 0.03
+    "contact_cy_max": 473.39536663628706,  # was 3000
 }
-_TUNED_NOTE = "the walk search (now a CMA-ES stage of optim.fit) chose the nominal value so the nominal body walks"
+_TUNED_NOTE = ("the human-energetics searches (optim/scenarios/human_*.toml, issue 15) chose the nominal "
+               "value so the nominal body walks like a person")
 
 
 def _tuned(spec: ParamSpec) -> ParamSpec:

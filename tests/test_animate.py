@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -84,7 +86,8 @@ def test_a_walker_that_fell_is_reported_with_why_the_animation_is_shorter(tmp_pa
     from neuromech.inputs import load_body, load_params
     from neuromech.runner import simulate
 
-    fell = simulate(load_params(None, load_body(1)), 3.0)  # participant 1 on the nominal values falls at ~2.3 s
+    before = Path(__file__).resolve().parents[1] / "results" / "previous" / "nominal.json"
+    fell = simulate(load_params(before, load_body(1), warn=False), 3.0)  # p01, session 7 nominal set: falls ~2.3 s
     assert fell.status == "fell"
     line = animate.outcome_line(tmp_path / "w.gif", fell, 3.0)
     assert line.startswith("the walker fell at t = 2.28 s (hip too low") and "of the 3 s asked for" in line

@@ -22,7 +22,9 @@ from neuromech.contact import (
     joint_limit_torques,
 )
 
-P = ContactParams(c_y_max=math.inf, c_x_max=math.inf)  # Geyer's law, without the walker's damping caps
+#: Geyer's law with Geyer & Herr's values (v_max 0.03 m/s), without the walker's damping caps (the
+#: shipped walker's own contact values, the table's nominal ones, are the defaults of ContactParams)
+P = ContactParams(v_y_max=0.03, v_x_max=0.03, c_y_max=math.inf, c_x_max=math.inf)
 M = 80.0
 DT = 0.5e-3
 
@@ -64,6 +66,11 @@ def slide_block(force, t_end, dt=1e-3, m=M, state=(0.0, 0.0, 0.0, 0.0), p: Conta
 
 
 def test_params_defaults_and_body_weight_scaling():
+    from neuromech.params import nominal
+
+    d = ContactParams()
+    assert (d.v_y_max, d.v_x_max, d.c_y_max) == (nominal("contact_vy_max"), nominal("contact_vx_max"),
+                                                 nominal("contact_cy_max"))
     mg = M * G
     assert P.k_y == pytest.approx(mg / 0.01)
     assert P.k_x == pytest.approx(mg / 0.1)
@@ -333,7 +340,7 @@ def test_sx_and_float_agree_vector_and_joint_limits():
 
 
 def test_damping_cap_changes_nothing_below_the_cap():
-    capped = ContactParams(c_y_max=1e9, c_x_max=1e9)
+    capped = ContactParams(v_y_max=P.v_y_max, v_x_max=P.v_x_max, c_y_max=1e9, c_x_max=1e9)
     for args in [(-0.004, -0.2, 0.01, 0.05, 0.0, 0.0), (-0.01, 0.01, -0.02, -0.3, 0.0, 0.0)]:
         assert np.allclose(contact_point_force(*args, P), contact_point_force(*args, capped), rtol=1e-13)
 

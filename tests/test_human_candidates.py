@@ -1,6 +1,7 @@
-"""The energetics work in progress (issue 15): the committed human-like candidate walker of the
+"""The energetics work (issue 15): the committed human-like candidate walker of the
 nominal body (``results/human_candidates/nominal.json``) walks, closes its energy budget, and is
-closer to human walking than the shipped nominal set on the measures of
+closer to human walking than the nominal set shipped until session 7 (``results/previous/nominal.json``)
+on the measures of
 :data:`neuromech.mechanisms.HUMAN_TARGETS`: it lands without the shipped set's heel-strike spike
 and holds its trunk upright.  (It does not yet meet every target: see the folder's README.)"""
 
@@ -12,6 +13,16 @@ from neuromech import mechanisms as M
 from neuromech import metrics
 
 CANDIDATE = Path(__file__).resolve().parent.parent / "results" / "human_candidates" / "nominal.json"
+PREVIOUS = Path(__file__).resolve().parent.parent / "results" / "previous" / "nominal.json"
+
+
+@pytest.fixture(scope="module")
+def previous_walk():
+    """The nominal set shipped until session 7 (the paper-replication walk search's), 20 s."""
+    from neuromech.inputs import load_params
+    from neuromech.runner import simulate
+
+    return simulate(load_params(PREVIOUS, None), 20.0)
 
 
 @pytest.fixture(scope="module")
@@ -31,13 +42,28 @@ def test_the_human_candidate_walks_in_the_band_and_closes_its_energy_budget(cand
     assert s["energy_balance"]["fibre_net_J_per_stride"] > 0
 
 
-def test_the_human_candidate_is_closer_to_people_than_the_shipped_nominal_set(candidate_walk, nominal_walk):
-    new, old = (M.human_measures_of(r, 5.0) for r in (candidate_walk, nominal_walk))
+def test_the_human_candidate_is_closer_to_people_than_the_previous_nominal_set(candidate_walk, previous_walk):
+    new, old = (M.human_measures_of(r, 5.0) for r in (candidate_walk, previous_walk))
     assert new["peak_grf_bw"] < 1.5 < old["peak_grf_bw"]  # issue 15's bound: human heel strikes
     assert new["pitch_abs_deg"] < 6.0 < old["pitch_abs_deg"]
     assert new["limit_work_J_per_kg"] < old["limit_work_J_per_kg"]
     assert new["cot"] < old["cot"]
-    assert M.human_penalty(candidate_walk, 5.0) < 0.5 * M.human_penalty(nominal_walk, 5.0)
+    assert M.human_penalty(candidate_walk, 5.0) < 0.5 * M.human_penalty(previous_walk, 5.0)
+
+
+def test_the_shipped_nominal_set_walks_like_a_person_on_most_of_issue_15s_targets(nominal_walk, previous_walk):
+    """Session 8's shipped set (``TUNED``, ``results/human_candidates/human_force.json``): human heel
+    strikes, trunk and hip, R >= 0.95, human tendons, a closed budget with FibNet > 0, and a COT
+    within 0.01 of the target (0.307; the set before it: 0.82).  Not met: the ankle work (0.26 of
+    0.35 J/kg), below the hip's (0.27), and the hip's above 0.25."""
+    h = M.human_measures_of(nominal_walk, 5.0)
+    assert h["peak_grf_bw"] <= 1.5 and h["pitch_abs_deg"] <= 6.0 and h["hip_mean_abs_diff_deg"] <= 5.0
+    assert h["cot"] <= 0.31 and M.human_measures_of(previous_walk, 5.0)["cot"] > 2.0 * h["cot"]
+    s = metrics.summarize(M.after(nominal_walk, 5.0))
+    assert s["tendons"]["beyond_limit"] == []
+    assert abs(s["energy_balance"]["residual_fraction"]) < 0.01 and s["energy_balance"]["fibre_net_J_per_stride"] > 0
+    R = metrics.summarize(nominal_walk)["R"]
+    assert (R["angle_hip"] + R["angle_knee"] + R["angle_ankle"]) / 3 >= 0.95
 
 
 @pytest.mark.slow

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from neuromech.params import TUNED
+from neuromech.params import OPTIMISED, TUNED
 from optim.algorithms import Stage
 from optim.cost import walk_search_cost
 from optim.evaluate import Trial
@@ -95,7 +95,7 @@ def test_the_target_stops_a_cma_stage_once_a_walker_reaches_it(tmp_path: Path) -
                   replace(SPEC, cost=cost), tmp_path / "run", SERIAL, starts=[TUNED], out=open(os.devnull, "w"),
                   on_walker=seen.append)
     assert s.stop == "target (10) reached by a walker" and s.first_walker["generation"] == s.generations
-    assert len(seen) == 1 and set(seen[0]) == set(TUNED)
+    assert len(seen) == 1 and set(seen[0]) == set(OPTIMISED)  # the design's values
 
 
 def test_resume_refuses_another_problem_and_a_second_run_into_a_used_folder(reference: Path, tmp_path: Path) -> None:
@@ -165,6 +165,7 @@ def test_a_search_whose_costs_sit_at_the_walk_cap_says_so_once(tmp_path: Path) -
     run_stage(_stage(3, cost=capped), replace(SPEC, cost=capped), tmp_path / "run", SERIAL, starts=[TUNED], out=out)
     warnings = [line for line in out.getvalue().splitlines() if line.startswith("warning:")]
     assert len(warnings) == 1 and "walk_cap = 1e-06" in warnings[0] and "not ranked" in warnings[0]
-    quiet = io.StringIO()  # the uncapped cost: no warning
-    run_stage(_stage(2), SPEC, tmp_path / "other", SERIAL, starts=[TUNED], out=quiet)
+    quiet = io.StringIO()  # the uncapped cost, from a start whose 0.5-s walks on WBDS01 cost < 2.9: no warning
+    previous = json.loads((Path(__file__).resolve().parents[1] / "results" / "previous" / "nominal.json").read_text())
+    run_stage(_stage(2), SPEC, tmp_path / "other", SERIAL, starts=[{n: previous[n] for n in OPTIMISED}], out=quiet)
     assert "warning:" not in quiet.getvalue()

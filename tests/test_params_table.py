@@ -27,7 +27,12 @@ def test_docs_parameter_table_is_generated_from_the_code():
 
 #: shipped walker parameters allowed within 3 % of a bound (in the search's unit coordinates),
 #: each with its reason
-AT_BOUND_WITH_REASON = {"APF_F_thr": "lower bound 0 is physical: G&H use no threshold"}
+AT_BOUND_WITH_REASON = {"APF_F_thr": "lower bound 0 is physical: G&H use no threshold",
+                        # session 8's nominal set (the human-energetics searches) switches the knee
+                        # flexor and rectus clutches off: at 17 and 127 N/m they hold at most 0.7 N
+                        # in a 20-s walk (the KE clutch ~1,100 N), so a lower bound changes nothing
+                        "KF_k": "clutch off (at most 0.7 N in the shipped walk)",
+                        "KHA_k": "clutch off (at most 0.6 N in the shipped walk)"}
 
 
 def test_shipped_walkers_sit_inside_their_bounds_except_where_a_reason_is_recorded():

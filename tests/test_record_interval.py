@@ -19,7 +19,8 @@ from neuromech.walker import SimConfig, load_walker, state_layout
 
 EVERY = (1, 10, 100, 1000)
 
-#: the nominal parameters with the 28 optimised ones each changed by up to +-10 % (a random draw):
+#: session 7's nominal parameters (results/previous/nominal.json) with the 28 optimised ones each
+#: changed by up to +-10 % (a random draw):
 #: at dt = 0.5 ms this walker's left ankle spins beyond 50 rad/s at t = 1.8115 s for a few steps,
 #: between the default 5-ms records, and its hip drops below the fall height at 1.933 s
 SPIKE = {
@@ -42,7 +43,12 @@ def _cfg(every: int) -> SimConfig:
 
 @pytest.fixture(scope="module")
 def spike_p():
-    return with_values(nominal_params(), SPIKE)
+    from pathlib import Path
+
+    from neuromech.inputs import load_params
+
+    previous = Path(__file__).resolve().parents[1] / "results" / "previous" / "nominal.json"
+    return with_values(load_params(previous), SPIKE)
 
 
 @pytest.fixture(scope="module")
@@ -88,13 +94,13 @@ def nominal_runs():
 def test_heel_strike_counts_of_a_20_s_walk_do_not_depend_on_the_recording_interval(nominal_runs):
     counts = {e: (heel_strike_count(r, "r"), heel_strike_count(r, "l")) for e, r in nominal_runs.items()}
     assert all(r.completed and r.t_end == 20.0 for r in nominal_runs.values())
-    assert set(counts.values()) == {(14, 14)}, counts  # the right one includes the start's touch-down
+    assert set(counts.values()) == {(16, 15)}, counts  # the right one includes the start's touch-down
     # the events in the recorded GRFs agree at the default interval (less the start) and miss all at 0.5 s
     ev = gait_events(nominal_runs[10])
-    assert (len(ev["r"].heel_strike), len(ev["l"].heel_strike)) == (13, 14)
+    assert (len(ev["r"].heel_strike), len(ev["l"].heel_strike)) == (15, 15)
     assert len(gait_events(nominal_runs[1000])["r"].heel_strike) == 0
     s = summarize(nominal_runs[1000])
-    assert (s["heel_strikes_right"], s["heel_strikes_left"]) == (14, 14)
+    assert (s["heel_strikes_right"], s["heel_strikes_left"]) == (16, 15)
 
 
 def test_the_step_flags_the_step_that_fails_a_check(spike_p, spike_every_step):

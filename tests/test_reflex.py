@@ -31,12 +31,11 @@ def test_the_swing_ankle_reference_follows_the_ankle_in_stance_and_relaxes_to_an
     assert _num(reflex.ankle_swing_torque(-0.3, 0.0, P)) == pytest.approx(P["ankle_Kp"] * (-0.05 + 0.3))
 
 
-def test_the_late_swing_reference_and_foot_placement_are_off_at_their_nominal_values():
+def test_the_foot_placement_term_is_off_at_zero_gains():
+    # (the shipped nominal set uses it since session 8; the table's literature values are 0)
     from neuromech import walker
 
-    P = _P()
-    assert P["swing_late_dref"] == 0.0 and P["swing_fp_kv"] == 0.0 and P["swing_fp_kd"] == 0.0
-    assert P["ankle_swing_tau"] == 0.0
+    P = _P(swing_fp_kv=0.0, swing_fp_kd=0.0)
     fp = walker.foot_placement([1.0, 0.9], [2.0, 0.0], 0.5, P)
     assert _num(fp) == 0.0
     fp = walker.foot_placement([1.0, 0.9], [1.5, 0.0], 0.6, _P(swing_fp_kv=0.3, swing_fp_kd=0.2, swing_fp_v0=1.3))
@@ -46,13 +45,13 @@ def test_the_late_swing_reference_and_foot_placement_are_off_at_their_nominal_va
 def test_reciprocal_inhibition_removes_the_swing_co_contraction_and_keeps_the_difference():
     # thigh behind its reference but swinging forward fast: the PD's damping drives the extensor
     # (u < 0) while the lean term drives the flexor, as in the candidates' early swing
-    base = dict(thigh_Kp=1.0, thigh_Kd=0.5, hip_S0_swing=0.05, swing_lean_k=2.0, hat_ref=0.0, swing_hf_GL=0.0)
+    base = dict(thigh_Kp=1.0, thigh_Kd=0.5, hip_S0_swing=0.05, swing_lean_k=2.0, hat_ref=0.0, swing_hf_GL=0.0,
+                swing_late_dref=0.0)
     args = (0.2, 2.0, 0.6)                                 # thigh 0.2 rad, 2 rad/s, reference 0.6 rad
     u = 1.0 * (0.6 - 0.2) - 0.5 * 2.0                      # -0.6: the extensor's drive
     lean = 2.0 * 0.1                                       # pitch 0.1 rad: the flexor's
-    he0, hf0 = (_num(v) for v in reflex.thigh_swing(*args, _P(**base), pitch_d=0.1))
-    assert (he0, hf0) == pytest.approx((0.05 + 0.6, 0.05 + lean))
-    assert _P()["swing_reciprocal"] == 0.0                 # off at its nominal value
+    he0, hf0 = (_num(v) for v in reflex.thigh_swing(*args, _P(**base, swing_reciprocal=0.0), pitch_d=0.1))
+    assert (he0, hf0) == pytest.approx((0.05 + 0.6, 0.05 + lean))  # off at 0
     for r in (0.5, 1.0):
         he, hf = (_num(v) for v in reflex.thigh_swing(*args, _P(**base, swing_reciprocal=r), pitch_d=0.1))
         assert he == pytest.approx(0.05 + 0.6 - r * lean) and hf == pytest.approx(0.05 + lean - r * lean)

@@ -23,6 +23,11 @@ WALKING = {"APF_f_max": 5200.12, "APF_l_opt": 0.0255813, "APF_k": 1198320.0, "HE
            "APF_F_thr": 1.67552, "APF_l_thr": 0.238908, "hat_Kp": 4.0774, "hat_Kd": 0.686163, "hat_ref": 0.203721,
            "thigh_Kp": 4.94237, "thigh_Kd": 0.0171868, "thigh_ref1": 0.873345, "thigh_retract": 0.940096,
            "ankle_Kp": 9.51987, "ankle_ref": 0.0607666, "knee_ref": 1.36908}
+#: ... on session 7's nominal values of the other parameters (results/previous/nominal.json), which it
+#: was found with, written out so that it does not depend on today's nominal set
+WALKING = {**{k: v for k, v in json.loads((Path(__file__).resolve().parents[1] / "results" / "previous" /
+                                           "nominal.json").read_text()).items() if not k.startswith("_")},
+           **WALKING}
 #: a few values only: WBDS01 falls within 1.5 s with them (a weak trunk controller)
 FEW = {"hat_Kp": 0.5, "APF_G_F": 2.0, "knee_ref": 0.9}
 #: WBDS04: no results folder; WBDS05: an optimum.json out of bounds and no other file

@@ -43,8 +43,12 @@ def test_the_summary_and_its_printed_reading_name_a_tendon_beyond_the_limit():
     assert "survives" not in summary_text(ok)
 
 
-def test_the_shipped_nominal_walker_and_every_human_candidate_lean_on_an_impossible_hip_flexor_tendon():
-    assert tendon_check(nominal_params())["beyond_limit"] == ["HF"]    # 37.8 %
+def test_the_shipped_nominal_walker_has_human_tendons_and_the_one_before_it_did_not():
+    import neuromech as nm
+
+    assert tendon_check(nominal_params())["beyond_limit"] == []        # session 8's: within 10 %
+    before = nm.load_params(ROOT / "results" / "previous" / "nominal.json")
+    assert tendon_check(before)["beyond_limit"] == ["HF"]              # until session 8: 37.8 %
 
 
 def test_every_human_candidate_before_session_7_leans_on_an_impossible_hip_flexor_tendon():
