@@ -10,7 +10,9 @@ relative to the file)::
     participant = "my.toml"       # a participant TOML, a shipped name ("WBDS01", "p01") or "nominal"
     start = "closest"             # the closest shipped walker scaled to the body; "nominal"; or a
                                   # parameter JSON file (scale_start = true: scaled from the body it
-                                  # records, "_participant", to this one)
+                                  # records, "_participant", to this one); "{participant}" in its
+                                  # path is the participant's name as given (a TOML: its file stem),
+                                  # e.g. "fits/{participant}/optimum.json"
     params = "fixed.json"         # optional {name: value} of non-optimised parameters
     backend = "processes"         # "serial" | "processes" | "dask" (scheduler = "tcp://...")
     workers = 2
@@ -420,6 +422,10 @@ def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = 
             raise ScenarioError("participant: missing (a participant TOML, a shipped name or 'nominal')")
         participant = participant_field(doc["participant"], base)
     start = doc.get("start", "closest")
+    if isinstance(start, str) and "{participant}" in start:  # one scenario for every participant's own start
+        name = "nominal" if participant is None else Path(participant).stem if participant.endswith(".toml") \
+            else participant
+        start = start.replace("{participant}", name)
     if start not in ("closest", "nominal"):
         start = str(path_field("start", start, base, True))
     params = None if "params" not in doc else str(path_field("params", doc["params"], base, True))

@@ -194,3 +194,18 @@ def test_a_scaled_start_file_is_scaled_from_the_body_it_records_to_the_fits(tmp_
     assert s.scale_start and s.as_json()["scale_start"] is True
     doc.pop("scale_start")
     assert "scale_start" not in parse_scenario(doc, tmp_path).as_json()
+
+
+def test_a_start_path_names_the_participant_so_one_scenario_fits_each_from_its_own_walker(tmp_path):
+    from optim.scenario import parse_scenario
+
+    stage = [{"name": "s", "algorithm": "cma", "objectives": [{"walk": {"band": 1.0}}]}]
+    for who in ("WBDS20", "p01"):
+        (tmp_path / "fits" / who).mkdir(parents=True)
+        (tmp_path / "fits" / who / "optimum.json").write_text("{}")
+    doc = {"participant": "WBDS20", "start": "fits/{participant}/optimum.json", "stage": stage}
+    assert parse_scenario(doc, tmp_path).start == str(tmp_path / "fits" / "WBDS20" / "optimum.json")
+    s = parse_scenario(doc, tmp_path, participant="p01", override=True)        # optim.fit --participant p01
+    assert s.start == str(tmp_path / "fits" / "p01" / "optimum.json")
+    with pytest.raises(ValueError, match="fits/WBDS04/optimum.json"):         # no walker of its own: refused
+        parse_scenario({**doc, "participant": "WBDS04"}, tmp_path)
