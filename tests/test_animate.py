@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -85,9 +83,10 @@ def test_cli(tmp_path, capsys):
 def test_a_walker_that_fell_is_reported_with_why_the_animation_is_shorter(tmp_path):
     from neuromech.inputs import load_body, load_params
     from neuromech.runner import simulate
+    from tests._previous import PREVIOUS_NOMINAL
 
-    before = Path(__file__).resolve().parents[1] / "results" / "previous" / "nominal.json"
-    fell = simulate(load_params(before, load_body(1), warn=False), 3.0)  # p01, session 7 nominal set: falls ~2.3 s
+    # p01 with the session-7 nominal set falls at ~2.3 s
+    fell = simulate(load_params(PREVIOUS_NOMINAL, load_body(1), warn=False), 3.0)
     assert fell.status == "fell"
     line = animate.outcome_line(tmp_path / "w.gif", fell, 3.0)
     assert line.startswith("the walker fell at t = 2.28 s (hip too low") and "of the 3 s asked for" in line

@@ -13,7 +13,6 @@ from neuromech import mechanisms as M
 from neuromech import metrics
 
 CANDIDATE = Path(__file__).resolve().parent.parent / "results" / "human_candidates" / "nominal.json"
-PREVIOUS = Path(__file__).resolve().parent.parent / "results" / "previous" / "nominal.json"
 
 
 @pytest.fixture(scope="module")
@@ -21,8 +20,9 @@ def previous_walk():
     """The nominal set shipped until session 7 (the paper-replication walk search's), 20 s."""
     from neuromech.inputs import load_params
     from neuromech.runner import simulate
+    from tests._previous import PREVIOUS_NOMINAL
 
-    return simulate(load_params(PREVIOUS, None), 20.0)
+    return simulate(load_params(PREVIOUS_NOMINAL, None), 20.0)
 
 
 @pytest.fixture(scope="module")

@@ -166,6 +166,8 @@ def test_a_search_whose_costs_sit_at_the_walk_cap_says_so_once(tmp_path: Path) -
     warnings = [line for line in out.getvalue().splitlines() if line.startswith("warning:")]
     assert len(warnings) == 1 and "walk_cap = 1e-06" in warnings[0] and "not ranked" in warnings[0]
     quiet = io.StringIO()  # the uncapped cost, from a start whose 0.5-s walks on WBDS01 cost < 2.9: no warning
-    previous = json.loads((Path(__file__).resolve().parents[1] / "results" / "previous" / "nominal.json").read_text())
+    from tests._previous import previous_values
+
+    previous = previous_values()
     run_stage(_stage(2), SPEC, tmp_path / "other", SERIAL, starts=[{n: previous[n] for n in OPTIMISED}], out=quiet)
     assert "warning:" not in quiet.getvalue()

@@ -80,9 +80,9 @@ def test_the_feet_stand_on_a_raised_ground():
     mass walks about 3 cm higher than on the level.  Walked by session 7's nominal set: the
     shipped one (session 8's human-energetics walker) falls on a step of 1 cm there, in its
     second stride (issue 18)."""
-    from pathlib import Path
+    from tests._previous import PREVIOUS_NOMINAL
 
-    p = nm.load_params(Path(__file__).resolve().parents[1] / "results" / "previous" / "nominal.json")
+    p = nm.load_params(PREVIOUS_NOMINAL)
     high = 0.03
     ground = Ground((1.2, 1.21), (0.0, high))
     base = nm.run(p, 3.0, cfg=CFG, perturbations=Perturbations())

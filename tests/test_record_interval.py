@@ -43,12 +43,10 @@ def _cfg(every: int) -> SimConfig:
 
 @pytest.fixture(scope="module")
 def spike_p():
-    from pathlib import Path
-
     from neuromech.inputs import load_params
+    from tests._previous import PREVIOUS_NOMINAL
 
-    previous = Path(__file__).resolve().parents[1] / "results" / "previous" / "nominal.json"
-    return with_values(load_params(previous), SPIKE)
+    return with_values(load_params(PREVIOUS_NOMINAL), SPIKE)
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from optim.results import ARCHIVE_COLUMNS
+from tests._previous import previous_values
 
 DURATION = 3.0
 #: a parameter set from a walk search that walks the nominal 80 kg body for a few seconds
@@ -25,9 +26,7 @@ WALKING = {"APF_f_max": 5200.12, "APF_l_opt": 0.0255813, "APF_k": 1198320.0, "HE
            "ankle_Kp": 9.51987, "ankle_ref": 0.0607666, "knee_ref": 1.36908}
 #: ... on session 7's nominal values of the other parameters (results/previous/nominal.json), which it
 #: was found with, written out so that it does not depend on today's nominal set
-WALKING = {**{k: v for k, v in json.loads((Path(__file__).resolve().parents[1] / "results" / "previous" /
-                                           "nominal.json").read_text()).items() if not k.startswith("_")},
-           **WALKING}
+WALKING = {**previous_values(), **WALKING}
 #: a few values only: WBDS01 falls within 1.5 s with them (a weak trunk controller)
 FEW = {"hat_Kp": 0.5, "APF_G_F": 2.0, "knee_ref": 0.9}
 #: WBDS04: no results folder; WBDS05: an optimum.json out of bounds and no other file

@@ -47,7 +47,9 @@ def test_the_shipped_nominal_walker_has_human_tendons_and_the_one_before_it_did_
     import neuromech as nm
 
     assert tendon_check(nominal_params())["beyond_limit"] == []        # session 8's: within 10 %
-    before = nm.load_params(ROOT / "results" / "previous" / "nominal.json")
+    from tests._previous import PREVIOUS_NOMINAL
+
+    before = nm.load_params(PREVIOUS_NOMINAL)
     assert tendon_check(before)["beyond_limit"] == ["HF"]              # until session 8: 37.8 %
 
 
