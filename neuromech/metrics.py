@@ -404,8 +404,10 @@ HUMAN_MEASURES = {
     "net_cot": (0.22, "net metabolic COT 0.22 +- 0.02 J/(N m) (issue 15's human figure; Herr & Grabowski 2012 "
                       "report ~0.2-0.23 for non-amputees at 1.25 m/s [M])"),
     "peak_grf_bw": (1.2, "vertical GRF peaks ~1.1-1.3 body weights (Winter 1991)"),
-    "ankle_work_pos_J_per_kg": (0.45, "positive ankle work ~0.4-0.55 J/kg per stride (issue 15; Winter 1991)"),
-    "hip_work_pos_J_per_kg": (0.15, "positive hip work ~0.1-0.2 J/kg per stride (issue 15; Winter 1991)"),
+    "ankle_work_pos_J_per_kg": (0.45, "positive ankle work ~0.4-0.55 J/kg per stride (issue 15; participant 1 of "
+                                      "Dorschky et al. 2019 at 1.29 m/s: 0.55, reference_data.joint_work_per_stride)"),
+    "hip_work_pos_J_per_kg": (0.15, "positive hip work ~0.1-0.2 J/kg per stride (issue 15; Dorschky's participant 1: "
+                                    "0.13)"),
 }
 
 

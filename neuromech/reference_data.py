@@ -46,8 +46,8 @@ from importlib.resources import files
 
 import numpy as np
 
-__all__ = ["DATASETS", "USER_QUANTITIES", "ReferenceData", "load_reference", "model_sign_for", "read_reference_csv",
-           "write_reference_csv"]
+__all__ = ["DATASETS", "USER_QUANTITIES", "ReferenceData", "joint_work_per_stride", "load_reference", "model_sign_for",
+           "read_reference_csv", "write_reference_csv"]
 
 #: canonical data-set name -> (package data folder, cycle CSV, summary CSV)
 DATASETS: dict[str, tuple[str, str, str]] = {
@@ -197,6 +197,36 @@ def _load_reference(key: str) -> ReferenceData:
         units={q: _unit_of(q) for q in mean},
         summary=summary,
     )
+
+
+#: joint -> (angle stem, moment stem per kg) of :func:`joint_work_per_stride`
+_JOINT_STEMS = {"hip": ("hip_flexion_deg", "hip_extensor_moment_Nm_per_kg"),
+                "knee": ("knee_flexion_deg", "knee_extensor_moment_Nm_per_kg"),
+                "ankle": ("ankle_dorsiflexion_deg", "ankle_plantarflexor_moment_Nm_per_kg")}
+
+
+def joint_work_per_stride(ref: ReferenceData, joint: str, stride_time_s: float | None = None) -> tuple[float, float]:
+    """Positive and negative work of ``joint`` (``"hip"``, ``"knee"``, ``"ankle"``) per stride, J/kg,
+    from a data set's mean moment and angle: power = moment x angular velocity in the moment's
+    direction (extension / plantarflexion), the velocity by periodic central differences over
+    the cycle, each sign's power summed over the stride (``stride_time_s``, default the data
+    set's ``stride_time_s`` summary).  Work of the mean curves, so a little below the mean of
+    each stride's work.  ValueError when the data set has no moment of that joint."""
+    if joint not in _JOINT_STEMS:
+        raise ValueError(f"joint = {joint!r}: must be one of {sorted(_JOINT_STEMS)}")
+    angle, moment = _JOINT_STEMS[joint]
+    if angle not in ref.mean or moment not in ref.mean:
+        raise ValueError(f"{ref.name} has no {moment} and {angle}: cannot compute the {joint}'s work")
+    if stride_time_s is None:
+        stride_time_s = float(ref.summary.get("stride_time_s", (math.nan,))[0])
+    if not (math.isfinite(stride_time_s) and stride_time_s > 0):
+        raise ValueError(f"stride_time_s = {stride_time_s!r}: must be a positive number of seconds")
+    theta = np.deg2rad(ref.mean[angle])
+    n = theta.size
+    dt = stride_time_s / n  # the grid covers the cycle evenly without its 100 % point
+    omega = -(np.roll(theta, -1) - np.roll(theta, 1)) / (2.0 * dt)  # + in the moment's direction
+    power = ref.mean[moment] * omega
+    return float(np.sum(np.clip(power, 0.0, None)) * dt), float(np.sum(np.clip(power, None, 0.0)) * dt)
 
 
 # --- your own reference data (docs/reference-data.md) ------------------------------------
