@@ -269,8 +269,8 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
 #: (``optim/scenarios/``): human_stiff_hf -> human_physical -> human_soleus -> human_paper ->
 #: human_paper_force (its continuation's best, stage gl05; ``results/human_candidates/human_force.json``),
 #: about 36,000 evaluations (and ~20,000 in sessions 5-6 before them) from the set shipped before
-#: (``results/previous/nominal.json``, the
-#: paper-replication walk search's, COT 0.82, heel strikes of 9 BW).  On the nominal body it walks
+#: (``results/previous/nominal.json``, the paper-replication walk search's, COT 0.82, heel
+#: strikes of 9 BW).  On the nominal body it walks
 #: 20 s at 1.22 m/s (COT 0.307), 60 s, and at dt = 0.25 ms; docs/energetics.md has its measures.
 #: The value each replaces is kept in the source string.  Full precision: the outcome of a walker
 #: is sensitive to the last digits.

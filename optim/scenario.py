@@ -412,6 +412,14 @@ def parse_stage(d: dict, base: Path, i: int) -> Stage:
     return Stage(**kw)
 
 
+def _participant_name(participant: str | None) -> str:
+    """The name ``{participant}`` stands for in a start path: ``"nominal"``, a shipped name as
+    given, or a participant TOML's file stem."""
+    if participant is None:
+        return "nominal"
+    return Path(participant).stem if participant.endswith(".toml") else participant
+
+
 def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = None,
                    override: bool = False) -> Scenario:
     """A :class:`Scenario` from a parsed TOML document (paths relative to ``base``); with
@@ -423,9 +431,7 @@ def parse_scenario(doc: dict, base: Path = Path("."), participant: str | None = 
         participant = participant_field(doc["participant"], base)
     start = doc.get("start", "closest")
     if isinstance(start, str) and "{participant}" in start:  # one scenario for every participant's own start
-        name = "nominal" if participant is None else Path(participant).stem if participant.endswith(".toml") \
-            else participant
-        start = start.replace("{participant}", name)
+        start = start.replace("{participant}", _participant_name(participant))
     if start not in ("closest", "nominal"):
         start = str(path_field("start", start, base, True))
     params = None if "params" not in doc else str(path_field("params", doc["params"], base, True))
