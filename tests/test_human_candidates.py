@@ -220,3 +220,20 @@ def test_the_robust_physical_candidate_recovers_from_100_n_pushes_its_start_fall
     pushes = [Push(8.0, 0.1, 100.0), Push(8.33, 0.1, -100.0)]
     assert all(simulate(robust, 14.0, perturbations=[p]).completed for p in pushes)
     assert not any(simulate(start, 14.0, perturbations=[p]).completed for p in pushes)
+
+
+def test_the_shipped_sets_speed_and_cot_converge_as_the_step_shrinks(nominal_walk):
+    """The averages a user reads are those of the equations, not of the step: from the default
+    0.5 ms to 0.25 and 0.1 ms, speed and COT change less at each halving (measured in session 9:
+    speed 1.217, 1.201, 1.194 m/s; COT 0.307, 0.284, 0.276), and the last change is small."""
+    from neuromech.params import nominal_params
+    from neuromech.runner import simulate
+    from neuromech.walker import SimConfig
+
+    walks = [nominal_walk] + [simulate(nominal_params(), 20.0, SimConfig(dt=dt, substeps=round(5e-3 / dt)))
+                              for dt in (2.5e-4, 1e-4)]
+    assert all(w.completed for w in walks)
+    speed = [metrics.summarize(w)["speed_m_s"] for w in walks]
+    cot = [M.human_measures_of(w, 5.0)["cot"] for w in walks]
+    assert abs(speed[2] - speed[1]) < abs(speed[1] - speed[0]) and abs(speed[2] - speed[1]) <= 0.01, speed
+    assert abs(cot[2] - cot[1]) < abs(cot[1] - cot[0]) and abs(cot[2] - cot[1]) <= 0.015, cot
