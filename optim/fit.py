@@ -239,15 +239,16 @@ def _stage_best(stage, folder: Path) -> dict:
     from optim.store import Store
 
     if stage.algorithm == "nsga2":
-        from neuromech.params import OPTIMISED
         from optim.results import robust, write_results
+        from optim.space import design_scaling
 
         info = write_results(folder, folder / "results")
         if info.get("optimum"):
             opt = json.loads((folder / "results" / "optimum.json").read_text())
             checked = robust(info["robustness"], stage.cost.band, stage.cost.mechanism_max)
-            return {"values": {n: opt[n] for n in OPTIMISED}, "walker": checked, "source": "results/optimum.json",
-                    "row": info["optimum"]}
+            # every design parameter: the 28 and the stage's added ones (hip_S0, swing_hf_GL, ...)
+            return {"values": {n: opt[n] for n in design_scaling(stage.design).names}, "walker": checked,
+                    "source": "results/optimum.json", "row": info["optimum"]}
     store = Store(folder)
     try:
         row = best_row(store)

@@ -317,3 +317,26 @@ def test_a_body_continuation_walks_blended_bodies_and_writes_the_optimum_only_on
     assert bodies[2] is None
     assert writes and all(n == 3 for n in writes)   # optimum.json only from the participant's own body
     assert json.loads((tmp_path / "out" / "scenario.json").read_text())["stages"][1]["body_blend"][1] == 2 / 3
+
+
+def test_an_nsga_stages_best_keeps_the_parameters_its_design_adds(tmp_path: Path, monkeypatch) -> None:
+    """Session 9's bug: the NSGA-II stage's best kept only the 28, so optimum.json (and the next
+    stage's start) took the added design parameters (hip_S0, swing_hf_GL, ...) from the table,
+    not from the paper's optimum, and the fit's final check walked another walker."""
+    import optim.results
+    from neuromech.params import OPTIMISED, PARAM_NAMES, nominal_params
+    from optim.fit import _stage_best
+    from optim.scenario import parse_scenario
+
+    doc = {"participant": "nominal", "stage": [{"name": "nsga", "algorithm": "nsga2", "pop_size": 4,
+                                                 "objectives": ["eq12", "eq14"], "constraints": ["staged_band"],
+                                                 "design": {"hip_S0": [0.01, 0.1], "APF_G_L": [0.3, 0.6]}}]}
+    stage = parse_scenario(doc).stages[0]
+    opt = {**dict(zip(PARAM_NAMES, map(float, nominal_params()))), "hip_S0": 0.0777, "APF_G_L": 0.42}
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "optimum.json").write_text(json.dumps(opt))
+    monkeypatch.setattr(optim.results, "write_results", lambda folder, out: {"optimum": {"idx": 0}, "robustness": {}})
+    monkeypatch.setattr(optim.results, "robust", lambda *a: True)
+    best = _stage_best(stage, tmp_path)
+    assert best["walker"] and best["values"]["hip_S0"] == 0.0777 and best["values"]["APF_G_L"] == 0.42
+    assert set(best["values"]) == set(OPTIMISED) | {"hip_S0"}
