@@ -1,7 +1,9 @@
 """Issue 15's human targets for each participant's optimum: net COT (Krishnaswamy, eq. 13), the
 median peak vertical GRF, the trunk pitch, the hip angle against Winter's, the positive ankle and hip
 work, the work of the soft joint limits, R of the joint angles, FibNet and the energy budget, and
-the Hill tendons' strain at F_max -- each with the target, and how many targets the walker meets.
+the Hill tendons' strain at F_max, the mechanism penalty of the gait tests (over the second half of
+the walk, as ``tests/test_gait_cycle.py`` measures it) -- each with the target, and how many
+targets the walker meets.
 
     python -m studies.human_targets --results results --out OUT
     python -m studies.human_targets --results runs/human_fit_results --out OUT   # any results folder
@@ -38,6 +40,8 @@ TARGETS = (
     ("fibnet_J", "FibNet [J/stride]", ".1f", "> 0", lambda v: v > 0.0),
     ("residual_pct", "|energy-budget residual| [%]", ".2f", "< 1", lambda v: v < 1.0),
     ("tendon_strain_max", "largest Hill tendon strain at F_max", ".3f", "<= 0.10", lambda v: v <= 0.10),
+    ("mechanism", "mechanism penalty (Fig. 2 cycles, soleus, push-off, ligament)", ".3f", "<= 0.1",
+     lambda v: v <= 0.1),
 )
 COLUMNS = [Col(k, h, f) for k, h, f, _, _ in TARGETS] + [Col("met", f"targets met (of {len(TARGETS)})", ".0f")]
 
@@ -45,7 +49,7 @@ COLUMNS = [Col(k, h, f) for k, h, f, _, _ in TARGETS] + [Col("met", f"targets me
 def measures(e) -> tuple[dict[str, float | None], list[str]]:
     """The measures of :data:`TARGETS` of a walking entry (None where the run cannot define one)
     and why those are missing."""
-    from neuromech.mechanisms import human_measures_of
+    from neuromech.mechanisms import human_measures_of, mechanism_penalty
 
     s = e.summary
     out: dict[str, float | None] = dict.fromkeys(k for k, *_ in TARGETS)
@@ -56,6 +60,8 @@ def measures(e) -> tuple[dict[str, float | None], list[str]]:
         out["r_angles"] = float(np.mean([r["angle_hip"], r["angle_knee"], r["angle_ankle"]]))
         out["fibnet_J"] = float(eb["fibre_net_J_per_stride"])
         out["residual_pct"] = float(abs(100.0 * eb["residual_fraction"]))
+    if e.res.t[-1] > 2 * T_FROM:
+        out["mechanism"] = float(mechanism_penalty(e.res, e.res.t[len(e.res.t) // 2]))
     try:
         h = human_measures_of(e.res, T_FROM)
     except ValueError as exc:
