@@ -2,8 +2,10 @@
 median peak vertical GRF, the trunk pitch, the hip angle against Winter's, the positive ankle and hip
 work, the work of the soft joint limits, R of the joint angles, FibNet and the energy budget, and
 the Hill tendons' strain at F_max, the mechanism penalty of the gait tests (over the second half of
-the walk, as ``tests/test_gait_cycle.py`` measures it) -- each with the target, and how many
-targets the walker meets.
+the walk, as ``tests/test_gait_cycle.py`` measures it), and the speed of the same walker at half the
+step (20 s at dt = 0.25 ms) and over the last 40 s of a 60-s walk (n/a where that walk falls) --
+each with the target, and how many targets the walker meets.  The last three need a re-simulation
+longer than 10 s.
 
     python -m studies.human_targets --results results --out OUT
     python -m studies.human_targets --results runs/human_fit_results --out OUT   # any results folder
@@ -42,6 +44,8 @@ TARGETS = (
     ("tendon_strain_max", "largest Hill tendon strain at F_max", ".3f", "<= 0.10", lambda v: v <= 0.10),
     ("mechanism", "mechanism penalty (Fig. 2 cycles, soleus, push-off, ligament)", ".3f", "<= 0.1",
      lambda v: v <= 0.1),
+    ("speed_dt_025", "speed at dt = 0.25 ms, 20 s [m/s]", ".3f", "1.2-1.35", lambda v: 1.2 <= v <= 1.35),
+    ("speed_60s", "steady speed of a 60-s walk, 20-60 s [m/s]", ".3f", "1.2-1.35", lambda v: 1.2 <= v <= 1.35),
 )
 COLUMNS = [Col(k, h, f) for k, h, f, _, _ in TARGETS] + [Col("met", f"targets met (of {len(TARGETS)})", ".0f")]
 
@@ -62,6 +66,7 @@ def measures(e) -> tuple[dict[str, float | None], list[str]]:
         out["residual_pct"] = float(abs(100.0 * eb["residual_fraction"]))
     if e.res.t[-1] > 2 * T_FROM:
         out["mechanism"] = float(mechanism_penalty(e.res, e.res.t[len(e.res.t) // 2]))
+        out["speed_dt_025"], out["speed_60s"] = _step_and_long_walk_speeds(e.res.p, why)
     try:
         h = human_measures_of(e.res, T_FROM)
     except ValueError as exc:
@@ -72,6 +77,29 @@ def measures(e) -> tuple[dict[str, float | None], list[str]]:
                                              "limit_work_J_per_kg")})
         out["ankle_minus_hip_J_per_kg"] = float(h["ankle_work_pos_J_per_kg"] - h["hip_work_pos_J_per_kg"])
     return out, why
+
+
+def _step_and_long_walk_speeds(p: np.ndarray, why: list[str]) -> tuple[float | None, float | None]:
+    """Speed of a 20-s walk at dt = 0.25 ms and the steady speed (20-60 s) of a 60-s walk; None
+    (and the reason in ``why``) for a walk that does not complete."""
+    from neuromech import metrics
+    from neuromech.runner import simulate
+    from neuromech.walker import SimConfig
+
+    half = simulate(p, 20.0, SimConfig(dt=2.5e-4, substeps=20))
+    long = simulate(p, 60.0)
+    out: list[float | None] = [None, None]
+    if half.completed:
+        out[0] = metrics.summarize(half)["speed_m_s"]
+    else:
+        why.append(f"at dt = 0.25 ms it {half.status} at {half.t_end:.1f} s")
+    if long.completed:
+        x, t = long.x("x"), long.t
+        k = t >= 20.0
+        out[1] = float((x[-1] - x[k][0]) / (t[-1] - t[k][0]))
+    else:
+        why.append(f"the 60-s walk {long.status} at {long.t_end:.1f} s")
+    return out[0], out[1]
 
 
 def values(e) -> dict:
