@@ -262,60 +262,62 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
 
 
 #: Nominal values of the walker's parameters that differ from the literature/assumed values of the
-#: table: the shipped nominal walker (since session 8, issue 15), found by CMA-ES searches through
-#: ``python -m optim.fit`` for a walker that spends energy, propels itself and loads the ground like a
-#: person: human Hill tendons (<= 10 % strain at F_max), a human soleus fibre (3 cm), reciprocal
-#: inhibition of the swing hip muscles, a soleus driven by force feedback.  The chain of scenarios
-#: (``optim/scenarios/``): human_stiff_hf -> human_physical -> human_soleus -> human_paper ->
-#: human_paper_force (its continuation's best, stage gl05; ``results/human_candidates/human_force.json``),
-#: about 36,000 evaluations (and ~20,000 in sessions 5-6 before them) from the set shipped before
-#: (``results/previous/nominal.json``, the paper-replication walk search's, COT 0.82, heel
-#: strikes of 9 BW).  On the nominal body it walks
-#: 20 s at 1.22 m/s (COT 0.307), 60 s, and at dt = 0.25 ms; docs/energetics.md has its measures.
-#: The value each replaces is kept in the source string.  Full precision: the outcome of a walker
-#: is sensitive to the last digits.
+#: table: the shipped nominal walker (since session 9, issue 15), found by CMA-ES searches and the
+#: paper's NSGA-II through ``python -m optim.fit`` for a walker that spends energy, propels itself
+#: and loads the ground like a person: human Hill tendons (<= 10 % strain at F_max), a human soleus
+#: fibre (3 cm), reciprocal inhibition of the swing hip muscles, a soleus driven by force feedback.
+#: The chain of scenarios (``optim/scenarios/``): human_stiff_hf -> human_physical -> human_soleus ->
+#: human_paper -> human_paper_force (stage gl05: the set shipped in session 8,
+#: ``results/human_candidates/human_force.json``) -> human_nsga_force (the paper's NSGA-II with the
+#: tendons held human; its second stage runs every design at dt = 0.5, 0.25 and 0.1 ms: the lowest
+#: COT of its feasible designs after 18 generations, ``results/human_candidates/human_nsga.json``),
+#: about 42,000 evaluations (and ~20,000 in sessions 5-6 before them) from the paper-replication set
+#: shipped until session 7 (``results/previous/nominal.json``: COT 0.82, heel strikes of 9 BW).  On
+#: the nominal body it walks 20 s at 1.227 m/s (COT 0.264), 60 s, and at dt = 0.25 and 0.1 ms in the
+#: band; docs/energetics.md has its measures.  The value each replaces is kept in the source string.
+#: Full precision: the outcome of a walker is sensitive to the last digits.
 TUNED: dict[str, float] = {
-    "APF_f_max": 4630.180593821633,  # was 4000
-    "APF_l_opt": 0.030022370063879877,  # was 0.04
-    "APF_k": 178532.3880259856,  # was 384600
-    "HE_k": 158527.90485019927,  # was 288500
-    "HF_k": 201244.98591721634,  # was 500000
-    "AD_k": 137871.24289598348,  # was 100000
-    "AKP_k": 7729.643716796564,  # was 94100
-    "KE_k": 56374.021655990735,  # was 59800
-    "KF_k": 16.892518739764526,  # was 13700
-    "KHP_k": 20928.761245742353,  # was 22900
-    "KHA_k": 127.00018114082198,  # was 12700
-    "lig_k": 183.5009524367729,  # was 280
-    "lig_angle": -0.17432580969860095,  # was 0
-    "APF_G_F": 3.951520007654279,  # was 1.2
-    "APF_G_V": 1.601988458260418,  # was 0.5
-    "APF_G_L": 0.5999553195732295,  # was 0.5
-    "APF_F_thr": 0.06690730713101732,  # was 0
-    "APF_l_thr": 0.644519125921628,  # was 1
-    "hat_Kp": 3.4434504564742645,  # was 1.91
-    "hat_Kd": 0.6105426788017312,  # was 0.2
-    "hat_ref": -0.04049269621977212,  # was 0.105
-    "hip_S0": 0.013634746078645812,  # was 0.05
-    "hip_S0_swing": 0.048079248988953785,  # was 0.05
-    "swing_hf_GL": 1.298136703819938,  # was 0
-    "swing_hf_loff": 0.745483720449418,  # was 0.65
-    "swing_hf_back": 0.7747712112495214,  # was 1
-    "swing_lean_k": 0.7672526998947755,  # was 0
-    "swing_reciprocal": 0.9591128672255584,  # was 0
-    "thigh_Kp": 0.907584104874256,  # was 2
-    "thigh_Kd": 0.24732589089053736,  # was 0.3
-    "thigh_ref1": 0.6919909226738532,  # was 0.45
-    "swing_late_dref": 0.5512611331499262,  # was 0
-    "swing_fp_kv": -0.12918277922153376,  # was 0
-    "swing_fp_kd": 0.6440047019748225,  # was 0
-    "thigh_retract": 0.6164505702947487,  # was 0.1
-    "ankle_Kp": 9.177014455581407,  # was 5
-    "ankle_swing_tau": 0.30090604279288935,  # was 0
-    "ankle_ref": 0.18391714640490697,  # was 0
-    "knee_ref": 0.7173849223680208,  # was 0.6
-    "contact_vy_max": 0.03649382422317938,  # was 0.03
-    "contact_cy_max": 473.39536663628706,  # was 3000
+    "APF_f_max": 4656.742637827917,  # was 4000
+    "APF_l_opt": 0.03000138681773637,  # was 0.04
+    "APF_k": 180335.78622130145,  # was 384600
+    "HE_k": 132083.11190335252,  # was 288500
+    "HF_k": 201901.3995617101,  # was 500000
+    "AD_k": 127922.26346704258,  # was 100000
+    "AKP_k": 7970.949053475201,  # was 94100
+    "KE_k": 56295.140596394995,  # was 59800
+    "KF_k": 16.347533545309584,  # was 13700
+    "KHP_k": 21539.687557665526,  # was 22900
+    "KHA_k": 227.82970200164837,  # was 12700
+    "lig_k": 196.87937007770392,  # was 280
+    "lig_angle": -0.16848464413408426,  # was 0
+    "APF_G_F": 3.967317459604776,  # was 1.2
+    "APF_G_V": 1.4931249049356041,  # was 0.5
+    "APF_G_L": 0.6036977563203492,  # was 0.5
+    "APF_F_thr": 0.05723025231327014,  # was 0
+    "APF_l_thr": 0.6308396269245178,  # was 1
+    "hat_Kp": 3.508395128157018,  # was 1.91
+    "hat_Kd": 0.6307227032905642,  # was 0.2
+    "hat_ref": -0.03968689429418397,  # was 0.105
+    "hip_S0": 0.010559179126440596,  # was 0.05
+    "hip_S0_swing": 0.016682473595602064,  # was 0.05
+    "swing_hf_GL": 1.3160581571970722,  # was 0
+    "swing_hf_loff": 0.743326962873154,  # was 0.65
+    "swing_hf_back": 0.7231019077185475,  # was 1
+    "swing_lean_k": 0.7080754795840809,  # was 0
+    "swing_reciprocal": 0.9984004225296738,  # was 0
+    "thigh_Kp": 0.8956929415366138,  # was 2
+    "thigh_Kd": 0.2553942101986873,  # was 0.3
+    "thigh_ref1": 0.7124105526496258,  # was 0.45
+    "swing_late_dref": 0.5785483029289089,  # was 0
+    "swing_fp_kv": -0.13002061558083655,  # was 0
+    "swing_fp_kd": 0.6387071937889135,  # was 0
+    "thigh_retract": 0.6361101481098091,  # was 0.1
+    "ankle_Kp": 5.473264061862938,  # was 5
+    "ankle_swing_tau": 0.3029013615875817,  # was 0
+    "ankle_ref": 0.2455423572180515,  # was 0
+    "knee_ref": 0.7188898368241775,  # was 0.6
+    "contact_vy_max": 0.03332910073529226,  # was 0.03
+    "contact_cy_max": 547.3803994351731,  # was 3000
 }
 _TUNED_NOTE = ("the human-energetics searches (optim/scenarios/human_*.toml, issue 15) chose the nominal "
                "value so the nominal body walks like a person")

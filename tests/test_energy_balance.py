@@ -51,14 +51,16 @@ def test_recorded_fibre_velocity_is_the_fibres_actual_motion(nominal_walk):
 
 
 def test_energy_budget_residual_is_the_integrators_first_order_error(nominal_walk):
-    """Halving the step roughly halves the residual (it is the integrator's, not a missing
-    source or sink)."""
+    """The residual shrinks with the step like a first-order error (it is the integrator's, not a
+    missing source or sink): from 0.25 to 0.1 ms to less than 0.6 of itself (first order: 0.4).
+    Measured in session 9 on the shipped set (12-s walks): 0.21, 0.14, 0.068, 0.032 J per stride
+    at 0.5, 0.25, 0.1, 0.05 ms -- the coarsest halving is not yet in the asymptotic range."""
     from neuromech.runner import simulate
     from neuromech.walker import SimConfig
 
-    fine = simulate(nominal_walk.p, 12.0, SimConfig(dt=2.5e-4, substeps=20))
-    r0, r1 = (abs(_balance(r)["residual_J_per_stride"]) for r in (nominal_walk, fine))
-    assert r1 < 0.7 * r0, (r0, r1)
+    mid, fine = (simulate(nominal_walk.p, 12.0, SimConfig(dt=dt, substeps=round(5e-3 / dt))) for dt in (2.5e-4, 1e-4))
+    r0, r1 = (abs(_balance(r)["residual_J_per_stride"]) for r in (mid, fine))
+    assert r1 < 0.6 * r0, (r0, r1)
 
 
 def test_a_committed_optimum_closes_its_energy_budget():

@@ -52,13 +52,13 @@ def test_the_human_candidate_is_closer_to_people_than_the_previous_nominal_set(c
 
 
 def test_the_shipped_nominal_set_walks_like_a_person_on_most_of_issue_15s_targets(nominal_walk, previous_walk):
-    """Session 8's shipped set (``TUNED``, ``results/human_candidates/human_force.json``): human heel
-    strikes, trunk and hip, R >= 0.95, human tendons, a closed budget with FibNet > 0, and a COT
-    within 0.01 of the target (0.307; the set before it: 0.82).  Not met: the ankle work (0.26 of
-    0.35 J/kg), below the hip's (0.27), and the hip's above 0.25."""
+    """Session 9's shipped set (``TUNED``, ``results/human_candidates/human_nsga.json``): the COT
+    target (0.264; the set shipped until session 7: 0.82), human heel strikes, trunk and hip, R >=
+    0.95, human tendons, a closed budget with FibNet > 0.  Not met: the ankle work (0.27 of 0.35
+    J/kg), below the hip's (0.30), and the hip's above 0.25."""
     h = M.human_measures_of(nominal_walk, 5.0)
     assert h["peak_grf_bw"] <= 1.5 and h["pitch_abs_deg"] <= 6.0 and h["hip_mean_abs_diff_deg"] <= 5.0
-    assert h["cot"] <= 0.31 and M.human_measures_of(previous_walk, 5.0)["cot"] > 2.0 * h["cot"]
+    assert h["cot"] <= 0.30 and M.human_measures_of(previous_walk, 5.0)["cot"] > 3.0 * h["cot"]
     s = metrics.summarize(M.after(nominal_walk, 5.0))
     assert s["tendons"]["beyond_limit"] == []
     assert abs(s["energy_balance"]["residual_fraction"]) < 0.01 and s["energy_balance"]["fibre_net_J_per_stride"] > 0
@@ -224,8 +224,9 @@ def test_the_robust_physical_candidate_recovers_from_100_n_pushes_its_start_fall
 
 def test_the_shipped_sets_speed_and_cot_converge_as_the_step_shrinks(nominal_walk):
     """The averages a user reads are those of the equations, not of the step: from the default
-    0.5 ms to 0.25 and 0.1 ms, speed and COT change less at each halving (measured in session 9:
-    speed 1.217, 1.201, 1.194 m/s; COT 0.307, 0.284, 0.276), and the last change is small."""
+    0.5 ms to 0.25 and 0.1 ms, speed and COT change less at each step refinement, the last change
+    is small, and the walk stays in the band (measured in session 9: speed 1.227, 1.213, 1.206 m/s;
+    COT 0.264, 0.250, 0.240; session 8's set: 1.217, 1.201, 1.194 m/s, below the band at 0.1 ms)."""
     from neuromech.params import nominal_params
     from neuromech.runner import simulate
     from neuromech.walker import SimConfig
@@ -237,3 +238,4 @@ def test_the_shipped_sets_speed_and_cot_converge_as_the_step_shrinks(nominal_wal
     cot = [M.human_measures_of(w, 5.0)["cot"] for w in walks]
     assert abs(speed[2] - speed[1]) < abs(speed[1] - speed[0]) and abs(speed[2] - speed[1]) <= 0.01, speed
     assert abs(cot[2] - cot[1]) < abs(cot[1] - cot[0]) and abs(cot[2] - cot[1]) <= 0.015, cot
+    assert all(1.2 <= v <= 1.35 for v in speed) and all(c <= 0.30 for c in cot), (speed, cot)
