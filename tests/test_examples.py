@@ -84,10 +84,10 @@ def test_a_readme_command_runs(cmd, tmp_path):
 @pytest.mark.slow
 def test_the_readme_fit_commands_run(tmp_path):
     for cmd in [c for c in _sh_commands() if any(s in c for s in SLOW)]:
+        if "optimum.json" in cmd and not (tmp_path / "runs" / "me" / "fit" / "optimum.json").exists():
+            pytest.skip("the small budget found no walker to simulate")  # before the command that needs it
         res = _run(_quick(cmd, tmp_path))
         assert res.returncode in (0, 1), (cmd, res.stderr[-1500:])  # 1: no walker within the small budget
-        if "optimum.json" in cmd and not (tmp_path / "runs" / "me" / "fit" / "optimum.json").exists():
-            pytest.skip("the small budget found no walker to simulate")
 
 
 def test_the_readme_python_block_runs(tmp_path, monkeypatch):
