@@ -115,3 +115,24 @@ def test_bad_pushes_are_refused_by_name(p):
         Push(1.0, 0.1, float("nan"))
     with pytest.raises(ValueError, match="beyond the duration"):
         nm.run(p, 1.0, perturbations=[Push(0.95, 0.1, 100.0)])
+
+
+def test_the_robust_candidate_survives_the_issues_pushes_that_topple_the_shipped_set():
+    """Issue 18's ±100 N x 0.1 s pushes at four phases a quarter stride apart (after 3 s, as the
+    study places them): the robust search's candidate (``results/human_candidates/robust_nsga.json``)
+    survives at least 7 of the 8, the shipped nominal set at most half of them."""
+    from pathlib import Path
+
+    from neuromech.inputs import load_params
+    from studies.perturbations import reference_stride
+
+    robust = load_params(Path(__file__).resolve().parents[1] / "results" / "human_candidates" / "robust_nsga.json",
+                         None, warn=False)
+
+    def survived(q) -> int:
+        t0, stride, _, _ = reference_stride(nm.run(q, 8.0, cfg=CFG))
+        runs = [nm.run(q, t0 + k * stride / 4 + 3.0, cfg=CFG, perturbations=[Push(t0 + k * stride / 4, 0.1, f)])
+                for k in range(4) for f in (100.0, -100.0)]
+        return sum(r.completed for r in runs)
+
+    assert survived(robust) >= 7 and survived(nominal_params()) <= 4
