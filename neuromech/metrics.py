@@ -109,6 +109,17 @@ def steps(res: SimResult, min_swing: float = MIN_SWING) -> int:
     return n
 
 
+def speed_after(res: SimResult, t_from: float) -> float:
+    """Mean forward speed (m/s) of the pelvis from the first sample at or after ``t_from`` (s)
+    to the end of the run: the steady speed of a walk (its second half, or 20-60 s of a 60-s
+    walk).  ValueError when fewer than two samples lie after ``t_from``."""
+    x, t = res.x("x"), res.t
+    i = int(np.searchsorted(t, t_from))
+    if i >= len(t) - 1:
+        raise ValueError(f"speed_after: fewer than two samples after t = {t_from} s (run ends at {t[-1]} s)")
+    return float((x[-1] - x[i]) / (t[-1] - t[i]))
+
+
 def metabolic_energy(res: SimResult, model: str, i0: int, i1: int) -> float:
     """Metabolic energy (J) of ``model`` (a key of MET_MODELS) between samples i0 and i1."""
     kind, name = MET_MODELS[model]

@@ -278,10 +278,7 @@ class Run:
     @cached_property
     def steady_speed(self) -> float | None:
         """Forward hip speed (m/s) over the steady walk."""
-        if self._half is None:
-            return None
-        x, t, h = self.res.x("x"), self.res.t, self._half
-        return _num((x[-1] - x[h]) / (t[-1] - t[h]))
+        return None if self._half is None else _num(_metrics.speed_after(self.res, self.steady_from))
 
     @cached_property
     def steady_cot(self) -> float | None:

@@ -141,6 +141,21 @@ def stored_spec(store: Store):
     return ProblemSpec(participant=s["participant"], fixed=fixed, cost=cost)
 
 
+def _stage_config(store: Store) -> dict | None:
+    """The configuration of a fit stage's run (``python -m optim.fit``, whose store holds a
+    ``spec`` and no flat ``config``): the stage's algorithm settings and the cost's settings that
+    decide what was feasible (mechanism limit, shape weight, band, duration, the trials' steps),
+    in the keys of ``optim.nsga``'s configuration; None for a store without a spec."""
+    s = store.get("spec")
+    if not s or "cost" not in s:
+        return None
+    cost, stage = s["cost"], s.get("stage") or {}
+    return {"participant": s.get("participant"), **stage, "duration": cost["duration"],
+            "dt": [t["dt"] for t in cost["trials"]], "band": cost["band"],
+            "mechanism_max": cost.get("mechanism_max"), "shape_weight": cost.get("shape_weight", 0.0),
+            "design": s.get("design"), "budget": store.get("budget")}
+
+
 def _seed(store: Store):
     s = store.get("spec", {})
     return (s.get("stage") or {}).get("seed", s.get("seed"))
@@ -227,7 +242,7 @@ def _write_into(store: Store, results_dir: Path, command: str | None, human: tup
         "commands": _commands(store, sessions, command),
         "seed": _seed(store),
         "participant": store.get("spec", {}).get("participant"),
-        "config": store.get("config"),
+        "config": store.get("config") or _stage_config(store),
         "generations": gens[-1]["generation"] if gens else 0,
         "evaluations": store.count(),
         "wall_time_s": gens[-1]["elapsed_s"] if gens else 0.0,

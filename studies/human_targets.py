@@ -94,9 +94,7 @@ def _step_and_long_walk_speeds(p: np.ndarray, why: list[str]) -> tuple[float | N
     else:
         why.append(f"at dt = 0.25 ms it {half.status} at {half.t_end:.1f} s")
     if long.completed:
-        x, t = long.x("x"), long.t
-        k = t >= 20.0
-        out[1] = float((x[-1] - x[k][0]) / (t[-1] - t[k][0]))
+        out[1] = metrics.speed_after(long, 20.0)
     else:
         why.append(f"the 60-s walk {long.status} at {long.t_end:.1f} s")
     return out[0], out[1]

@@ -426,3 +426,17 @@ def test_analysed_strides_skip_the_first_two_heel_strikes_from_five_on():
         np.testing.assert_array_equal(analysed_strides(hs[:n]), hs[:n])
     for n in range(5, 9):
         np.testing.assert_array_equal(analysed_strides(hs[:n]), hs[2:n])
+
+
+def test_speed_after_is_the_mean_speed_from_the_first_sample_after_the_time():
+    from types import SimpleNamespace
+
+    from neuromech.metrics import speed_after
+
+    t = np.linspace(0.0, 10.0, 1001)
+    x = 1.2 * t + np.where(t < 4.0, 0.0, 0.3 * (t - 4.0))       # 1.2 m/s, then 1.5 m/s from 4 s
+    res = SimpleNamespace(t=t, x=lambda name: {"x": x}[name])
+    assert speed_after(res, 4.0) == pytest.approx(1.5)
+    assert speed_after(res, 0.0) == pytest.approx((1.2 * 10 + 0.3 * 6) / 10)
+    with pytest.raises(ValueError, match="fewer than two samples"):
+        speed_after(res, 10.0)

@@ -8,7 +8,7 @@ flexion in loading response, stance fraction), for both shipped walkers."""
 import numpy as np
 import pytest
 
-from neuromech import mechanisms
+from neuromech import mechanisms, metrics
 from neuromech.params import nominal_params
 from neuromech.runner import simulate
 from neuromech.walker import SimConfig
@@ -18,9 +18,7 @@ BAND = (1.2, 1.35)
 
 def _speed(res) -> float:
     """Average forward speed (m/s) over the second half of the run."""
-    x, t = res.x("x"), res.t
-    h = len(t) // 2
-    return float((x[-1] - x[h]) / (t[-1] - t[h]))
+    return metrics.speed_after(res, res.t[len(res.t) // 2])
 
 
 def _steady(res, t_from: float = 5.0):

@@ -74,9 +74,7 @@ def test_the_human_candidate_walks_60_s_in_the_band_and_at_the_half_step():
 
     p = load_params(CANDIDATE, None)
     long = simulate(p, 60.0)
-    x, t = long.x("x"), long.t
-    k = t >= 20.0
-    assert long.completed and 1.2 <= (x[-1] - x[k][0]) / (t[-1] - t[k][0]) <= 1.35
+    assert long.completed and 1.2 <= metrics.speed_after(long, 20.0) <= 1.35
     assert simulate(p, 20.0, SimConfig(dt=2.5e-4, substeps=20)).completed
 
 

@@ -92,6 +92,10 @@ def test_fit_writes_its_files_resumes_after_a_kill_and_its_optimum_walks(tmp_pat
     assert {"scenario.json", "start.json", "fit.json", "optimum.json", "walk", "nsga"} <= files
     for stage in ("walk", "nsga"):
         assert {"store.sqlite", "best.json", "summary.json", "done"} <= {p.name for p in (out / stage).iterdir()}
+    # the NSGA-II stage's run.json records the settings that decided feasibility, as optim.nsga's does
+    cfg = json.loads((out / "nsga" / "results" / "run.json").read_text())["config"]
+    assert cfg["pop_size"] == 4 and cfg["band"] == [0.8, 1.5] and cfg["mechanism_max"] is None, cfg
+    assert cfg["shape_weight"] == 0.0 and cfg["duration"] == 0.5 and cfg["budget"]["generations"] == 2, cfg
     db = sqlite3.connect(str(store))
     sessions = json.loads(db.execute("SELECT value FROM run WHERE key = 'sessions'").fetchone()[0])
     n = db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
