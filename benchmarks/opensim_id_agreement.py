@@ -44,7 +44,8 @@ def agreement(res, out: Path, fine: bool) -> tuple[list[dict], dict]:
         raise RuntimeError("the inverse-dynamics rows are not the exported rows")
     ev = gait_events(res)
     onsets = sorted((float(x), f"{kind} {leg}") for leg in ("r", "l") for kind, times in
-                    (("heel strike", ev[leg].heel_strike), ("foot flat", ev[leg].foot_flat)) for x in times)
+                    (("heel strike", ev[leg].heel_strike), ("foot flat", ev[leg].foot_flat)) for x in times
+                    if np.isfinite(x))  # a stride without a flat foot has no foot-flat time (NaN)
     times = np.array([o[0] for o in onsets])
     t = a["t"]
     near_any = (np.min(np.abs(t[:, None] - times[None, :]), axis=1) <= IMPACT_WINDOW + 1e-9 if times.size

@@ -59,8 +59,16 @@ ARCHIVE_COLUMNS = ("generation", "idx", "speed", "cot_krishnaswamy2011", "cot_um
 
 def band_walkers(store: Store) -> list:
     """Rows of every completed walk inside the speed band (constraint satisfied: with the run's
-    ``mechanism_max``, also within the mechanism limit)."""
-    return store.evaluations("status = 'completed' AND g <= 0")
+    ``mechanism_max``, also within the mechanism limit) that meets every other constraint of its
+    run too (a fit stage's ``tendon``, ...): the ``g`` column holds the first constraint only, the
+    row's ``objectives`` all of them."""
+    return [r for r in store.evaluations("status = 'completed' AND g <= 0") if _meets_every_constraint(r)]
+
+
+def _meets_every_constraint(row) -> bool:
+    if row["objectives"] is None:  # stored before the column: the paper's single constraint, g
+        return True
+    return all(g <= 0 for g in json.loads(row["objectives"]).get("G", []))
 
 
 def pareto_rows(rows) -> list:

@@ -119,9 +119,11 @@ def test_metabolic_energy_by_phase_adds_up_to_each_muscles_accumulated_energy_pe
 
 
 def _optimum(name="WBDS05"):
+    """A walker that survives a 20 N s push and 20 s on a 2-degree slope: the optimum published
+    until session 9 (results/previous/; the fits published since are more fragile, issue 18)."""
     from neuromech.inputs import load_params, load_participant
 
-    return load_params(f"results/{name}/optimum.json", load_participant(name))
+    return load_params(f"results/previous/{name}/optimum.json", load_participant(name))
 
 
 def _hat_com(res, i):

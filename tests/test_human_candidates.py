@@ -182,9 +182,10 @@ def test_the_human_soleus_candidate_meets_the_cot_grf_trunk_hip_and_tendon_targe
     assert abs(s["energy_balance"]["residual_fraction"]) < 0.01 and s["energy_balance"]["fibre_net_J_per_stride"] > 0
 
 
-def test_the_participants_human_fits_walk_with_human_tendons_at_half_the_committed_cot():
+def test_the_participants_human_fits_walk_with_human_tendons_at_half_the_previous_optimums_cot():
     # results/human_fit (session 7): each folder's fit passed its final check; WBDS11's walker,
-    # re-simulated, walks in the band at about half its committed optimum's COT (0.337 vs 0.701)
+    # re-simulated, walks in the band at about half the COT of the optimum published until session 9
+    # (results/previous/WBDS11: 0.337 vs 0.701)
     import json
 
     from neuromech.inputs import load_params, load_participant
@@ -200,7 +201,7 @@ def test_the_participants_human_fits_walk_with_human_tendons_at_half_the_committ
     res = simulate(load_params(folder / "WBDS11" / "optimum.json", part), 20.0)
     s = metrics.summarize(res)
     assert res.completed and 1.2 <= s["speed_m_s"] <= 1.35
-    committed = simulate(load_params(folder.parent / "WBDS11" / "optimum.json", part), 20.0)
+    committed = simulate(load_params(folder.parent / "previous" / "WBDS11" / "optimum.json", part), 20.0)
     before = metrics.summarize(committed)["cot_J_per_N_m"]["krishnaswamy2011"]
     assert s["cot_J_per_N_m"]["krishnaswamy2011"] < 0.55 * before
     assert max(tendon_strain_at_fmax(res.p).values()) <= 0.10 + 1e-9
