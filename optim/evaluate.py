@@ -278,7 +278,12 @@ class Run:
     @cached_property
     def steady_speed(self) -> float | None:
         """Forward hip speed (m/s) over the steady walk."""
-        return None if self._half is None else _num(_metrics.speed_after(self.res, self.steady_from))
+        if self._half is None:
+            return None
+        try:
+            return _num(_metrics.speed_after(self.res, self.steady_from))
+        except ValueError:  # a run of two samples: nothing after its second half's start
+            return None
 
     @cached_property
     def steady_cot(self) -> float | None:

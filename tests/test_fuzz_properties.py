@@ -75,8 +75,16 @@ def check_run(p: np.ndarray, duration: float) -> None:
         assert abs(res.t_end - duration) <= CFG.dt
     elif res.status in ("fell", "blew_up"):
         assert checker.first(res.t[:-1], res.X[:-1], res.Y[:-1]) is None
-        v = checker.first(res.t[-1:], res.X[-1:], res.Y[-1:], t_prev=res.t[-2], x_prev=res.X[-2])
-        assert v is not None and v.status == res.status
+        n = round((res.t[-1] - res.t[-2]) / CFG.dt)
+        if n <= 1:  # the last two records are consecutive steps: the last sample fails on its own
+            v = checker.first(res.t[-1:], res.X[-1:], res.Y[-1:], t_prev=res.t[-2], x_prev=res.X[-2])
+            assert v is not None and v.status == res.status
+        else:  # unrecorded steps between them (an accumulator's rate is per step): step them again
+            from neuromech.runner import _refine
+
+            t, x, _, v = _refine(load_walker(CFG), res.p, checker, res.X[-2], res.t[-2], n, CFG.dt)
+            assert v is not None and v.status == res.status and t == pytest.approx(res.t[-1])
+            np.testing.assert_allclose(x, res.X[-1], rtol=1e-9, atol=1e-9)
 
 
 @pytest.fixture(scope="module", autouse=True)
