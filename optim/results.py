@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optim.store import Store
+from optim.store import CONSTRAINTS_MET, Store
 
 HUMAN_NET_COT: tuple[float, float, str] = (
     0.22, 0.02,
@@ -62,13 +62,7 @@ def band_walkers(store: Store) -> list:
     ``mechanism_max``, also within the mechanism limit) that meets every other constraint of its
     run too (a fit stage's ``tendon``, ...): the ``g`` column holds the first constraint only, the
     row's ``objectives`` all of them."""
-    return [r for r in store.evaluations("status = 'completed' AND g <= 0") if _meets_every_constraint(r)]
-
-
-def _meets_every_constraint(row) -> bool:
-    if row["objectives"] is None:  # stored before the column: the paper's single constraint, g
-        return True
-    return all(g <= 0 for g in json.loads(row["objectives"]).get("G", []))
+    return store.evaluations(f"status = 'completed' AND g <= 0 AND {CONSTRAINTS_MET}")
 
 
 def pareto_rows(rows) -> list:

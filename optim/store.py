@@ -86,6 +86,11 @@ EVAL_COLUMNS = ("generation", "idx", "x_hash", "x", "params", "f1", "f2", "g", "
                 *(f"r_{j}" for j in JOINTS), "r_mean", *MECHANISM_COLUMNS, "objectives", "walker", "trials",
                 "wall_s", "attempts", "session", "created")
 
+#: SQL condition: every constraint of the evaluation's run is met.  The ``g`` column holds the first
+#: constraint only (the paper's single one); ``objectives`` holds them all (``G``), and is NULL in
+#: stores written before it, whose runs had that single constraint.
+CONSTRAINTS_MET = ("(objectives IS NULL OR NOT EXISTS "
+                   "(SELECT 1 FROM json_each(objectives, '$.G') WHERE value > 0))")
 
 #: the tables every store has (``digests`` is added to a store written before it)
 TABLES = ("run", "evaluations", "generations", "checkpoints")
