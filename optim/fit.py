@@ -236,7 +236,7 @@ def _stage_best(stage, folder: Path) -> dict:
     (:func:`optim.results.write_results`; a walker only when it keeps walking in the band at half
     the step and for twice the duration) when it has one, else the walker with the lowest first
     objective (any design when there is no walker)."""
-    from optim.store import Store
+    from optim.store import Store, row_is_feasible_walker
 
     if stage.algorithm == "nsga2":
         from optim.results import robust, write_results
@@ -252,8 +252,7 @@ def _stage_best(stage, folder: Path) -> dict:
     store = Store(folder)
     try:
         row = best_row(store)
-        return {"values": json.loads(row["params"]), "walker": bool(row["walker"]) and (row["g"] is None or
-                                                                                         row["g"] <= 0),
+        return {"values": json.loads(row["params"]), "walker": row_is_feasible_walker(row),
                 "source": f"generation {row['generation']}, index {row['idx']}",
                 "row": {"f1": row["f1"], "status": row["status"], "speed": row["speed"]}}
     finally:

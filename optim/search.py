@@ -38,7 +38,7 @@ from optim.backends import Backend, BackendError, make_backend
 from optim.problem import ProblemSpec, WalkingProblem
 from optim.space import BoundsNarrowed, Scaling, reencode, widened_bounds
 from optim.stopping import StopRules, WalkerLog, is_walker
-from optim.store import Store, StoreError, x_hash
+from optim.store import FEASIBLE_WALKER, Store, StoreError, x_hash
 
 
 class SearchError(ValueError):
@@ -165,14 +165,14 @@ def walker_stats(store: Store) -> tuple[int, float | None, float | None]:
     """Number of walkers (every trial completed in the band, feasible) and their best COT and R."""
     row = store.db.execute(
         "SELECT COUNT(*), MIN(cot_krishnaswamy2011), MAX(r_mean) FROM evaluations "
-        "WHERE walker = 1 AND (g IS NULL OR g <= 0)").fetchone()
+        f"WHERE {FEASIBLE_WALKER}").fetchone()
     return int(row[0] or 0), row[1], row[2]
 
 
 def first_walker(store: Store) -> dict | None:
     """The first walker of the run: its generation, index, the evaluations up to it and the
     elapsed time (s) when its generation ended."""
-    row = store.db.execute("SELECT generation, idx FROM evaluations WHERE walker = 1 AND (g IS NULL OR g <= 0) "
+    row = store.db.execute(f"SELECT generation, idx FROM evaluations WHERE {FEASIBLE_WALKER} "
                            "ORDER BY generation, idx LIMIT 1").fetchone()
     if row is None:
         return None
@@ -186,7 +186,7 @@ def first_walker(store: Store) -> dict | None:
 def best_row(store: Store):
     """The stored design with the lowest first objective among the walkers (feasible), else among
     all; None for an empty store."""
-    for where in ("walker = 1 AND (g IS NULL OR g <= 0)", "1"):
+    for where in (FEASIBLE_WALKER, "1"):
         row = store.db.execute(f"SELECT * FROM evaluations WHERE {where} ORDER BY f1, generation, idx LIMIT 1"
                                ).fetchone()
         if row is not None:

@@ -91,6 +91,15 @@ EVAL_COLUMNS = ("generation", "idx", "x_hash", "x", "params", "f1", "f2", "g", "
 #: stores written before it, whose runs had that single constraint.
 CONSTRAINTS_MET = ("(objectives IS NULL OR NOT EXISTS "
                    "(SELECT 1 FROM json_each(objectives, '$.G') WHERE value > 0))")
+#: SQL condition: a walker (every trial completed in the band) that meets every constraint
+FEASIBLE_WALKER = f"walker = 1 AND (g IS NULL OR g <= 0) AND {CONSTRAINTS_MET}"
+
+
+def row_is_feasible_walker(row) -> bool:
+    """:data:`FEASIBLE_WALKER` for one stored evaluation row (a mapping of its columns)."""
+    if not row["walker"] or (row["g"] is not None and row["g"] > 0):
+        return False
+    return row["objectives"] is None or all(v <= 0 for v in json.loads(row["objectives"]).get("G", []))
 
 #: the tables every store has (``digests`` is added to a store written before it)
 TABLES = ("run", "evaluations", "generations", "checkpoints")

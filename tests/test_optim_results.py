@@ -182,6 +182,40 @@ def test_a_band_walker_violating_a_second_constraint_is_neither_archived_nor_the
             assert 0.95 not in [float(r["r_mean"]) for r in csv.DictReader(fh)], name
 
 
+def test_search_progress_counts_no_walker_that_violates_a_second_constraint(tmp_path: Path) -> None:
+    """The search's walker count, first walker and best design (what a fit stage reports and
+    resumes from) use every constraint, not the store's ``g`` column (the first only): a walker in
+    the band with the lowest COT but over the tendon limit (G = [0, 0.02]) is none of them."""
+    import numpy as np
+
+    from optim.evaluate import Metrics
+    from optim.objectives import objectives
+    from optim.search import best_row, first_walker, walker_stats
+    from optim.space import Scaling
+    from optim.store import Store, row_is_feasible_walker
+
+    s, rng = Scaling(), np.random.default_rng(2)
+    store = Store(tmp_path / "run")
+    try:
+        store.set("spec", {"participant": "WBDS01", "fixed": [], "duration": 20.0, "dt": 5e-4, "band": [1.2, 1.35],
+                           "seed": 1})
+        for k, (cot, tendon) in enumerate(((0.25, 0.02), (0.30, 0.0), (0.35, 0.0))):
+            m = _band_walk(cot, 0.9, 0.05)
+            F, G = objectives(Metrics.from_dict(m))
+            x = rng.uniform(s.xl, s.xu)
+            store.add_evaluation(1, k, x, {"F": F, "G": np.append(G, tendon), "metrics": m, "values": s.values(x),
+                                           "walker": True})
+        rows = store.evaluations()
+        assert [bool(r["walker"]) for r in rows] == [True, True, True]
+        assert [row_is_feasible_walker(r) for r in rows] == [False, True, True]
+        n, best_cot, _ = walker_stats(store)
+        assert n == 2 and best_cot == 0.30
+        assert first_walker(store)["idx"] == 1
+        assert best_row(store)["idx"] == 1
+    finally:
+        store.close()
+
+
 def test_robust_requires_m_within_the_runs_limit() -> None:
     from optim.results import robust
 
