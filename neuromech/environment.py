@@ -27,9 +27,12 @@ Conventions (world axes: x forward, y up, SI units):
   axis runs along the slope, gravity is ``g (-sin a, -cos a)`` in those axes, added to the
   body's ``(0, -g)`` as ``m J_com^T g (-sin a, 1 - cos a)``.  The ground stays ``y = 0`` in the
   walker's axes, so friction and the normal force act along and normal to the slope exactly, and
-  every measure (speed along the slope, hip height above it) keeps its meaning.  The HAT pitch
-  the balance reflex holds (``hat_ref``) is measured from the slope's normal, not the true
-  vertical.  The recorded potential energy (``E_potential``) is the true gravity's,
+  every measure (speed along the slope, hip height above it) keeps its meaning.  The reflexes
+  sense the HAT's pitch, and through it the thighs' angles, from gravity's vertical (the
+  vestibular reference of Geyer & Herr 2010): the balance reflex holds the trunk at ``hat_ref``
+  from the true vertical, and the swing legs aim at their references from it, not from the
+  slope's normal (the recorded ``pitch`` coordinate stays the walker's).  The recorded potential
+  energy (``E_potential``) is the true gravity's,
   ``m g (x_com sin a + y_com cos a)``: the tilt's share is a potential, so the energy budget
   (:func:`neuromech.metrics.energy_balance`) closes on a slope (the fibres pay for the climb).
 

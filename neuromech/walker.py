@@ -453,7 +453,7 @@ class Terms(NamedTuple):
     P: dict          #: parameters by name
     points: dict[str, ContactPoint]
     legs: dict[str, Leg]
-    pitch: ca.SX
+    pitch: ca.SX     #: HAT pitch (rad, forward +) from gravity's vertical: q's pitch minus the slope
     pitch_rate: ca.SX
     qdd: ca.SX
     pb: ca.SX        #: the body's parameters (the first N_BODY_PARAMS of p)
@@ -503,7 +503,11 @@ def terms(x, p, cfg: SimConfig, e=None) -> Terms:
     jac = ca.jacobian(cvel, x)[:, L["qd"]]
     D = contact_damping(points, jac, cfg.dt)
     thr = P["load_thr_bw"] * weight
-    pitch, pitch_rate = q[PITCH], qd[PITCH]
+    # the pitch the reflexes sense (the HAT's, and through it the thighs'): from gravity's vertical,
+    # the vestibular reference (Geyer & Herr 2010), which on a slope (tilted gravity, + uphill) is
+    # tilted forward by the slope's angle from the walker's y axis; on level ground q's pitch
+    slope = 0.0 if e is None else environment.slope_angle(e, cfg.push_slots)
+    pitch, pitch_rate = q[PITCH] - slope, qd[PITCH]
     pitch_d = delay.delayed(S["buf_pitch"], pitch)
     pitch_rate_d = delay.delayed(S["buf_pitch_rate"], pitch_rate)
     com, comv = body["body_com"](q, qd, pb)

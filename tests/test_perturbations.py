@@ -136,3 +136,24 @@ def test_the_robust_candidate_survives_the_issues_pushes_that_topple_the_shipped
         return sum(r.completed for r in runs)
 
     assert survived(robust) >= 7 and survived(nominal_params()) <= 4
+
+
+def test_on_a_slope_the_reflexes_sense_the_trunk_pitch_from_gravitys_vertical(p):
+    """Tilted gravity: the walker's y axis is the slope's normal, and true vertical leans forward
+    by the slope's angle from it.  The pitch the reflexes read (the balance law's, and through it
+    the swing thighs' world angles) is the HAT's from true vertical: q's pitch minus the slope, so a
+    trunk upright in gravity senses 0 on any slope (Geyer & Herr's vestibular reference)."""
+    import casadi as ca
+
+    from neuromech.walker import PITCH, state_layout, terms
+
+    L = state_layout(CFG)
+    x, e = ca.SX.sym("x", L.size), ca.SX.sym("e", CFG.n_env)
+    sensed = ca.Function("sensed", [x, e], [terms(x, p, CFG, e).pitch])
+    x0 = initial_state(p, CFG)
+    for deg in (-2.0, 0.0, 5.0):
+        a = np.radians(deg)
+        xa = x0.copy()
+        xa[L["q"].start + PITCH] = a + 0.03  # leaning 0.03 rad forward of true vertical
+        ev = Perturbations(slope_deg=deg).vector(CFG.push_slots, CFG.ground_knots, CFG.dt)
+        assert float(sensed(xa, ev)) == pytest.approx(0.03, abs=1e-12), deg
