@@ -320,6 +320,22 @@ class Run:
                                                                             self.steady_from)
         return self._penalties[key]
 
+    def human_measure(self, name: str) -> float | None:
+        """One of :func:`neuromech.mechanisms.human_measures_of` over the steady walk (e.g.
+        ``"peak_grf_bw"``); None where it cannot be measured."""
+        from neuromech import mechanisms
+
+        if "human_measures" not in self._penalties:
+            m = None
+            if self._half is not None:
+                try:
+                    m = mechanisms.human_measures_of(self.res, self.steady_from)
+                except Exception:  # a measurement that fails is unmeasured, not a failed walk
+                    m = None
+            self._penalties["human_measures"] = m
+        m = self._penalties["human_measures"]
+        return None if m is None else _num(m.get(name))
+
     def summary(self) -> dict:
         """JSON-ready facts of the run (stored with the evaluation)."""
         m = self.metrics

@@ -26,6 +26,8 @@ The walk search's (the steady walk: the second half of the record; see :class:`~
   where unmeasurable), with the cost's stride range and penalty weights;
 * ``human``: :func:`neuromech.mechanisms.human_penalty` over the steady walk (COT, peak GRF, trunk
   pitch, hip angle, ankle vs hip work against issue 15's human targets; 10 where unmeasurable);
+* ``grf``: how far (BW) the median peak vertical GRF lies above issue 15's 1.5 body weights (3
+  where unmeasurable);
 * ``tendon``: how far the Hill units' tendons stretch beyond the 10 % strain at F_max a human
   tendon survives (:data:`neuromech.params.TENDON_STRAIN_MAX`; 0 for human tendons);
 
@@ -128,6 +130,18 @@ def human(run: Run, cost: Cost) -> float:
     propels itself and loads the ground like a person (issue 15's targets); 10 where unmeasurable."""
     p = run.penalty("human")
     return 10.0 if p is None else p
+
+
+@term("grf")
+def grf(run: Run, cost: Cost) -> float:
+    """How far (body weights) the median peak vertical GRF per stride of the steady walk lies above
+    issue 15's human limit (:data:`neuromech.mechanisms.HUMAN_TARGETS`, 1.5 BW): 0 at or below it,
+    3 where unmeasurable."""
+    from neuromech.mechanisms import HUMAN_TARGETS
+
+    bound = next(b for name, b, _, _ in HUMAN_TARGETS if name == "peak_grf_bw")
+    v = run.human_measure("peak_grf_bw")
+    return 3.0 if v is None else max(0.0, v - bound)
 
 
 @term("tendon")

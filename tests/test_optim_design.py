@@ -209,3 +209,29 @@ def test_a_start_path_names_the_participant_so_one_scenario_fits_each_from_its_o
     assert s.start == str(tmp_path / "fits" / "p01" / "optimum.json")
     with pytest.raises(ValueError, match="fits/WBDS04/optimum.json"):         # no walker of its own: refused
         parse_scenario({**doc, "participant": "WBDS04"}, tmp_path)
+
+
+def test_the_search_term_grf_is_the_peak_vertical_grf_beyond_issue_15s_limit():
+    """``grf``: the steady walk's median peak vertical GRF (BW) minus 1.5, 0 below; 3 without
+    records.  WBDS19's session-10 optimum lands at ~1.53 BW, WBDS01's at ~1.26."""
+    import numpy as np
+
+    import neuromech as nm
+    from neuromech.inputs import load_participant
+    from neuromech.mechanisms import human_measures_of
+    from optim.cost import walk_search_cost
+    from optim.evaluate import Metrics, Run, Trial, metrics_from_result
+    from optim.terms import TERMS
+
+    f, cost = TERMS["grf"], walk_search_cost()
+    seen = {}
+    for name in ("WBDS19", "WBDS01"):
+        p = nm.load_params(f"results/human_nsga_fit/{name}/optimum.json", load_participant(name))
+        res = nm.run(p, 20.0)
+        run = Run(Trial(), metrics_from_result(res, 20.0), res)
+        peak = human_measures_of(res, run.steady_from)["peak_grf_bw"]
+        assert f(run, cost) == pytest.approx(max(0.0, peak - 1.5), abs=1e-12)
+        seen[name] = peak
+    assert seen["WBDS19"] > 1.5 > seen["WBDS01"] > 1.0 and np.isfinite(list(seen.values())).all()
+    m = Metrics.failed("error", "no records", 20.0)
+    assert f(Run(Trial(), m), cost) == 3.0
