@@ -28,6 +28,8 @@ The walk search's (the steady walk: the second half of the record; see :class:`~
   pitch, hip angle, ankle vs hip work against issue 15's human targets; 10 where unmeasurable);
 * ``grf``: how far (BW) the median peak vertical GRF lies above issue 15's 1.5 body weights (3
   where unmeasurable);
+* ``hip_over_ankle``: how much more positive work per stride (J/kg) the hip does than the ankle
+  (0 when the ankle propels; 3 where unmeasurable);
 * ``tendon``: how far the Hill units' tendons stretch beyond the 10 % strain at F_max a human
   tendon survives (:data:`neuromech.params.TENDON_STRAIN_MAX`; 0 for human tendons);
 
@@ -142,6 +144,15 @@ def grf(run: Run, cost: Cost) -> float:
     bound = next(b for name, b, _, _ in HUMAN_TARGETS if name == "peak_grf_bw")
     v = run.human_measure("peak_grf_bw")
     return 3.0 if v is None else max(0.0, v - bound)
+
+
+@term("hip_over_ankle")
+def hip_over_ankle(run: Run, cost: Cost) -> float:
+    """How much more positive work per stride (J/kg) the hip does than the ankle over the steady
+    walk (issue 15: the ankle, not the hip, propels): 0 when the ankle does at least as much, 3
+    where unmeasurable."""
+    v = run.human_measure("hip_minus_ankle_work_J_per_kg")
+    return 3.0 if v is None else max(0.0, v)
 
 
 @term("tendon")

@@ -211,9 +211,10 @@ def test_a_start_path_names_the_participant_so_one_scenario_fits_each_from_its_o
         parse_scenario({**doc, "participant": "WBDS04"}, tmp_path)
 
 
-def test_the_search_term_grf_is_the_peak_vertical_grf_beyond_issue_15s_limit():
+def test_the_search_terms_grf_and_hip_over_ankle_measure_issue_15s_targets():
     """``grf``: the steady walk's median peak vertical GRF (BW) minus 1.5, 0 below; 3 without
-    records.  WBDS19's session-10 optimum lands at ~1.53 BW, WBDS01's at ~1.26."""
+    records.  WBDS19's session-10 optimum lands at ~1.53 BW, WBDS01's at ~1.26.  ``hip_over_ankle``:
+    the hip's positive work per stride beyond the ankle's (both hip-driven: > 0)."""
     import numpy as np
 
     import neuromech as nm
@@ -231,7 +232,10 @@ def test_the_search_term_grf_is_the_peak_vertical_grf_beyond_issue_15s_limit():
         run = Run(Trial(), metrics_from_result(res, 20.0), res)
         peak = human_measures_of(res, run.steady_from)["peak_grf_bw"]
         assert f(run, cost) == pytest.approx(max(0.0, peak - 1.5), abs=1e-12)
+        hm = human_measures_of(res, run.steady_from)
+        excess = hm["hip_work_pos_J_per_kg"] - hm["ankle_work_pos_J_per_kg"]
+        assert TERMS["hip_over_ankle"](run, cost) == pytest.approx(max(0.0, excess), abs=1e-12) and excess > 0
         seen[name] = peak
     assert seen["WBDS19"] > 1.5 > seen["WBDS01"] > 1.0 and np.isfinite(list(seen.values())).all()
     m = Metrics.failed("error", "no records", 20.0)
-    assert f(Run(Trial(), m), cost) == 3.0
+    assert f(Run(Trial(), m), cost) == 3.0 and TERMS["hip_over_ankle"](Run(Trial(), m), cost) == 3.0
