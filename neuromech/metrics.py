@@ -497,6 +497,34 @@ def metabolic_by_phase(res: SimResult, strides: np.ndarray, leg: str = "r") -> d
     return out
 
 
+#: the phases of :func:`joint_work_by_phase`: early stance ends at this fraction of the stride
+EARLY_STANCE_FRACTION = 0.3
+
+
+def joint_work_by_phase(res: SimResult, strides: np.ndarray, leg: str = "r") -> dict:
+    """Positive and negative work (J/kg per stride) of each joint of ``leg`` in early stance (the
+    first :data:`EARLY_STANCE_FRACTION` of the stride, in the hip machine's stance), late stance (the
+    rest of its stance) and swing, from the per-step accumulators ``W_joint_*`` (each record interval
+    attributed to the phase at its start, so the three phases add up to the stride's work exactly):
+    ``{joint: {phase: (positive, negative)}}``.  Compare with the human data's
+    :func:`neuromech.reference_data.joint_work_by_phase`."""
+    i0, i1 = (int(np.searchsorted(res.t, s)) for s in (strides[0], strides[-1]))
+    i1 = min(i1, len(res.t) - 1)
+    n, mass = len(strides) - 1, body_mass(res.p)
+    t = res.t[i0:i1]
+    k = np.clip(np.searchsorted(strides, t, side="right") - 1, 0, n - 1)
+    frac = (t - strides[k]) / (strides[k + 1] - strides[k])
+    stance = res.x(f"fsm_hip_{leg}")[i0:i1] < 1.5
+    phases = {"early_stance": stance & (frac < EARLY_STANCE_FRACTION),
+              "late_stance": stance & (frac >= EARLY_STANCE_FRACTION), "swing": ~stance}
+    out: dict = {}
+    for j in ("hip", "knee", "ankle"):
+        d = {sign: np.diff(res.x(f"W_joint_{sign}_{j}_{leg}")[i0:i1 + 1]) for sign in ("pos", "neg")}
+        out[j] = {ph: (float(np.sum(d["pos"][m])) / n / mass, float(np.sum(d["neg"][m])) / n / mass)
+                  for ph, m in phases.items()}
+    return out
+
+
 def correlations(res: SimResult, strides: np.ndarray, reference: ReferenceData | None = None) -> dict[str, float]:
     """R of the right leg's mean cycle against the reference data: the shipped data (angles and
     GRF Winter 1991, torques Dorschky 2019), or ``reference`` (a user's file,

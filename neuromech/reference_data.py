@@ -46,8 +46,8 @@ from importlib.resources import files
 
 import numpy as np
 
-__all__ = ["DATASETS", "USER_QUANTITIES", "ReferenceData", "joint_work_per_stride", "load_reference", "model_sign_for",
-           "read_reference_csv", "write_reference_csv"]
+__all__ = ["DATASETS", "USER_QUANTITIES", "ReferenceData", "joint_work_by_phase", "joint_work_per_stride",
+           "load_reference", "model_sign_for", "read_reference_csv", "toe_off_pct", "write_reference_csv"]
 
 #: canonical data-set name -> (package data folder, cycle CSV, summary CSV)
 DATASETS: dict[str, tuple[str, str, str]] = {
@@ -205,13 +205,8 @@ _JOINT_STEMS = {"hip": ("hip_flexion_deg", "hip_extensor_moment_Nm_per_kg"),
                 "ankle": ("ankle_dorsiflexion_deg", "ankle_plantarflexor_moment_Nm_per_kg")}
 
 
-def joint_work_per_stride(ref: ReferenceData, joint: str, stride_time_s: float | None = None) -> tuple[float, float]:
-    """Positive and negative work of ``joint`` (``"hip"``, ``"knee"``, ``"ankle"``) per stride, J/kg,
-    from a data set's mean moment and angle: power = moment x angular velocity in the moment's
-    direction (extension / plantarflexion), the velocity by periodic central differences over
-    the cycle, each sign's power summed over the stride (``stride_time_s``, default the data
-    set's ``stride_time_s`` summary).  Work of the mean curves, so a little below the mean of
-    each stride's work.  ValueError when the data set has no moment of that joint."""
+def _joint_power(ref: ReferenceData, joint: str, stride_time_s: float | None) -> tuple[np.ndarray, float]:
+    """The mean joint power (W/kg) over the cycle grid and the grid's time step (s)."""
     if joint not in _JOINT_STEMS:
         raise ValueError(f"joint = {joint!r}: must be one of {sorted(_JOINT_STEMS)}")
     angle, moment = _JOINT_STEMS[joint]
@@ -225,8 +220,43 @@ def joint_work_per_stride(ref: ReferenceData, joint: str, stride_time_s: float |
     n = theta.size
     dt = stride_time_s / n  # the grid covers the cycle evenly without its 100 % point
     omega = -(np.roll(theta, -1) - np.roll(theta, 1)) / (2.0 * dt)  # + in the moment's direction
-    power = ref.mean[moment] * omega
+    return ref.mean[moment] * omega, dt
+
+
+def joint_work_per_stride(ref: ReferenceData, joint: str, stride_time_s: float | None = None) -> tuple[float, float]:
+    """Positive and negative work of ``joint`` (``"hip"``, ``"knee"``, ``"ankle"``) per stride, J/kg,
+    from a data set's mean moment and angle: power = moment x angular velocity in the moment's
+    direction (extension / plantarflexion), the velocity by periodic central differences over
+    the cycle, each sign's power summed over the stride (``stride_time_s``, default the data
+    set's ``stride_time_s`` summary).  Work of the mean curves, so a little below the mean of
+    each stride's work.  ValueError when the data set has no moment of that joint."""
+    power, dt = _joint_power(ref, joint, stride_time_s)
     return float(np.sum(np.clip(power, 0.0, None)) * dt), float(np.sum(np.clip(power, None, 0.0)) * dt)
+
+
+def toe_off_pct(ref: ReferenceData, threshold_bw: float = 0.02) -> float:
+    """The toe off (% of the cycle) of a data set: the first grid point after 40 % where the mean
+    vertical GRF is below ``threshold_bw`` body weights (ValueError without a vertical GRF)."""
+    if "grf_vertical_bw" not in ref.mean:
+        raise ValueError(f"{ref.name} has no grf_vertical_bw: cannot find its toe off")
+    pct, grf = np.asarray(ref.gait_cycle_pct, float), np.asarray(ref.mean["grf_vertical_bw"], float)
+    after = np.flatnonzero((pct > 40.0) & (grf < threshold_bw))
+    if after.size == 0:
+        raise ValueError(f"{ref.name}: the vertical GRF stays above {threshold_bw} BW after 40 %")
+    return float(pct[after[0]])
+
+
+def joint_work_by_phase(ref: ReferenceData, joint: str, stride_time_s: float | None = None,
+                        early_stance_pct: float = 30.0) -> dict[str, tuple[float, float]]:
+    """:func:`joint_work_per_stride` split into early stance (before ``early_stance_pct`` % of the
+    cycle), late stance (to :func:`toe_off_pct`) and swing: ``{phase: (positive, negative)}`` J/kg,
+    the phases as :func:`neuromech.metrics.joint_work_by_phase` has them for the model."""
+    power, dt = _joint_power(ref, joint, stride_time_s)
+    pct, off = np.asarray(ref.gait_cycle_pct, float), toe_off_pct(ref)
+    phases = {"early_stance": pct < early_stance_pct, "late_stance": (pct >= early_stance_pct) & (pct < off),
+              "swing": pct >= off}
+    return {ph: (float(np.sum(np.clip(power[m], 0.0, None)) * dt), float(np.sum(np.clip(power[m], None, 0.0)) * dt))
+            for ph, m in phases.items()}
 
 
 # --- your own reference data (docs/reference-data.md) ------------------------------------

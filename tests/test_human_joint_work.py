@@ -47,3 +47,39 @@ def test_work_of_a_data_set_without_moments_is_refused_by_name():
         joint_work_per_stride(load_reference("dorschky2019"), "elbow")
     with pytest.raises(ValueError, match="stride_time_s"):
         joint_work_per_stride(load_reference("dorschky2019"), "ankle", stride_time_s=-1.0)
+
+
+def test_participant_1s_push_off_is_late_stance_ankle_work_and_the_phases_add_up():
+    """The phases (early stance < 30 %, late stance to toe off, swing) split the stride's work
+    exactly; participant 1's positive ankle work is almost all late stance (the push-off), and its
+    hip's positive work is small in early stance (Dorschky et al. 2019, 1.29 m/s)."""
+    from neuromech.reference_data import joint_work_by_phase, toe_off_pct
+
+    ref = load_reference("dorschky2019")
+    assert 55.0 <= toe_off_pct(ref) <= 68.0
+    for joint in ("hip", "knee", "ankle"):
+        phases = joint_work_by_phase(ref, joint)
+        total = joint_work_per_stride(ref, joint)
+        assert sum(p for p, _ in phases.values()) == pytest.approx(total[0], rel=1e-12)
+        assert sum(n for _, n in phases.values()) == pytest.approx(total[1], rel=1e-12)
+    ankle, hip = joint_work_by_phase(ref, "ankle"), joint_work_by_phase(ref, "hip")
+    assert ankle["late_stance"][0] > 0.9 * joint_work_per_stride(ref, "ankle")[0]
+    assert hip["early_stance"][0] < 0.05
+
+
+def test_the_models_phase_work_adds_up_to_its_stride_work():
+    """neuromech.metrics.joint_work_by_phase splits the per-step accumulators' work per stride
+    exactly as human_measures reports it, on a 20-s walk of WBDS11's session-10 optimum."""
+    import neuromech as nm
+    from neuromech import metrics
+    from neuromech.inputs import load_participant
+
+    p = nm.load_params("results/human_nsga_fit/WBDS11/optimum.json", load_participant("WBDS11"))
+    res = nm.run(p, 20.0)
+    strides = metrics.analysed_strides(metrics.gait_events(res)["r"].heel_strike)
+    phases, whole = metrics.joint_work_by_phase(res, strides), metrics.human_measures(res, strides)
+    for joint in ("hip", "knee", "ankle"):
+        for k, sign in enumerate(("pos", "neg")):
+            assert sum(v[k] for v in phases[joint].values()) == pytest.approx(whole[f"{joint}_work_{sign}_J_per_kg"],
+                                                                               rel=1e-9, abs=1e-12)
+    assert phases["ankle"]["late_stance"][0] > phases["ankle"]["early_stance"][0]
