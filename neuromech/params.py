@@ -162,6 +162,13 @@ NEURO_PARAMS: tuple[ParamSpec, ...] = (
        "assumed; " + _EH + "; the lower bound 0 is physical (G&H use none; a negative threshold would be a "
        "constant stimulation, which prestim is)", True),
     _p("APF_l_thr", "l_opt", "APF length threshold", 1.0, 0.0, 2.0, "assumed; " + _EH, True),
+    _p("APF_speed_gain", "s/m", "push-off speed regulation: the soleus feedback is scaled by max(0, 1 + this x "
+       "(APF_speed_ref - COM forward velocity))", 0.0, 0.0, 5.0,
+       "ours (issue 18): the step-to-step transition's push-off sets the walking speed (Kuo, Donelan & Ruina "
+       "2005 [M]), so a slowed walker pushes off harder and a sped-up one softer; nominal 0 (off) keeps the "
+       "walkers found before"),
+    _p("APF_speed_ref", "m/s", "push-off speed regulation: the COM forward velocity at which the soleus "
+       "feedback is unscaled", 1.25, 0.5, 2.0, "ours: the middle of the speed band 1.2-1.35 m/s, rounded down"),
     # --- control: hip, stance (HAT balance) -------------------------------------------------
     _p("hat_Kp", "1/rad", "stance HAT pitch P gain (stimulation per rad)", 1.91, 0.0, 10.0,
        _GH + " k_p; " + _EH + "; upper bound 10 (the paper's 5 was reached by the walk search, run s16, "

@@ -157,3 +157,32 @@ def test_on_a_slope_the_reflexes_sense_the_trunk_pitch_from_gravitys_vertical(p)
         xa[L["q"].start + PITCH] = a + 0.03  # leaning 0.03 rad forward of true vertical
         ev = Perturbations(slope_deg=deg).vector(CFG.push_slots, CFG.ground_knots, CFG.dt)
         assert float(sensed(xa, ev)) == pytest.approx(0.03, abs=1e-12), deg
+
+
+def test_the_push_off_speed_law_scales_the_soleus_feedback_by_the_speed_error(p):
+    """``APF_speed_gain`` g scales the stance soleus feedback by max(0, 1 + g (APF_speed_ref - v)),
+    v the centre of mass's forward velocity: linear in g, above 1 when slower than the reference,
+    clipped at 0; g = 0 leaves it (and every walk: tests/test_golden.py) unchanged."""
+    import casadi as ca
+
+    from neuromech.params import PARAM_INDEX
+    from neuromech.walker import state_layout, terms
+
+    cfg = nm.SimConfig()
+    L = state_layout(cfg)
+    x = ca.SX.sym("x", L.size)
+    walk = nm.run(p, 1.0, cfg=cfg)
+    k = int(np.argmax(walk.y("apf_fb_force_r") > 0.05))  # a state in the right leg's stance feedback
+    x0, v = walk.X[k], float(walk.y("com_vx")[k])
+
+    def feedback(gain: float, ref: float) -> float:
+        q = p.copy()
+        q[PARAM_INDEX["APF_speed_gain"]], q[PARAM_INDEX["APF_speed_ref"]] = gain, ref
+        fb = terms(x, q, cfg).legs["r"].controls.feedback
+        return float(ca.Function("fb", [x], [fb.force + fb.velocity + fb.length])(x0))
+
+    base = feedback(0.0, 1.25)
+    assert base > 0.05
+    up1, up2 = feedback(1.0, v + 0.2) / base, feedback(2.0, v + 0.2) / base
+    assert up1 == pytest.approx(1.2, rel=1e-9) and up2 == pytest.approx(1.4, rel=1e-9)
+    assert feedback(5.0, v - 0.5) == 0.0
