@@ -3,7 +3,8 @@
 ``load_or_build(name, builder, sources)`` returns ``{function name: casadi.Function}``:
 
 1. A key is hashed from ``name``, the contents of the ``sources`` files (the model
-   definition), ``extra`` settings, the CasADi/SymPy/Python versions, the compiler's
+   definition; the model's own files as the process imported them, :func:`source_bytes`),
+   ``extra`` settings, the CasADi/SymPy/Python versions, the compiler's
    version string and flags.  A change to any of them gives a new key, i.e. a rebuild.
 2. On a hit, the functions are loaded from ``<cache>/<name>-<key>/lib<name>.so`` with
    ``casadi.external`` -- no symbolic work at all.
@@ -82,6 +83,24 @@ def _compiler_id(cc: str) -> str:
         return cc
 
 
+#: The model's own source files (``eom/*.py``, ``neuromech/*.py``) as they were when this module was
+#: first imported, i.e. as the process loaded the model: a key hashes these, not the files as they are
+#: at build time, so a process started before a source was edited (a long fit left running while its
+#: user changes the model) keeps building and loading the functions of the model it has in memory,
+#: and never loads a library built from the edited files (whose parameter or state vector may have
+#: another length).  Other source files are read when the key is built.
+_IMPORTED_SOURCES: dict[str, bytes] = {
+    str(f.resolve()): f.read_bytes()
+    for pkg in ("eom", "neuromech") for f in sorted((Path(__file__).resolve().parent.parent / pkg).glob("*.py"))}
+
+
+def source_bytes(path: str | Path) -> bytes:
+    """The contents of ``path`` for :func:`build_key`: a model source as it was imported
+    (:data:`_IMPORTED_SOURCES`), any other file as it is now."""
+    key = str(Path(path).resolve())
+    return _IMPORTED_SOURCES[key] if key in _IMPORTED_SOURCES else Path(path).read_bytes()
+
+
 def build_key(name: str, sources: Iterable[str | Path], extra: dict | None = None,
               cc: str | None = None, flags: Iterable[str] = CFLAGS) -> str:
     """Hash of everything that defines a compiled model (see module docstring)."""
@@ -95,7 +114,7 @@ def build_key(name: str, sources: Iterable[str | Path], extra: dict | None = Non
         h.update(b"\0")
     for src in sorted(str(s) for s in sources):
         h.update(src.rsplit("/", 1)[-1].encode())
-        h.update(Path(src).read_bytes())
+        h.update(source_bytes(src))
         h.update(b"\0")
     return h.hexdigest()[:20]
 

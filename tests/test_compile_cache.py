@@ -181,3 +181,26 @@ def test_a_build_says_so_on_stderr_once_and_a_cache_hit_is_silent(cache, tmp_pat
     assert len(first) == 1 and first[0].startswith("compiling the walker (first run, ~30 s;")
     cc.load_or_build("walker", _toy_builder([]), [src], backend="c")
     assert capsys.readouterr().err == ""
+
+
+def test_a_model_source_edited_after_import_keeps_the_running_processs_key(monkeypatch):
+    """A process keys its compiled model by the sources it imported: a model file edited on disk
+    while a long fit runs (here: every read of neuromech/walker.py returns the edited text) must not
+    change that process's key, or it would load a library built from the edited file (session 11:
+    two participants' fits loaded a walker with one more parameter than their own and failed every
+    evaluation).  A file outside the model is still read as it is."""
+    from pathlib import Path
+
+    walker = Path(cc.__file__).resolve().parent.parent / "neuromech" / "walker.py"
+    key = cc.build_key("walker", [walker])
+    real = Path.read_bytes
+
+    def edited(self):
+        data = real(self)
+        return data + b"\n# edited\n" if self.name == "walker.py" else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    assert walker.read_bytes() != cc._IMPORTED_SOURCES[str(walker)]  # the disk "changed"
+    assert cc.build_key("walker", [walker]) == key
+    monkeypatch.setattr(cc, "_IMPORTED_SOURCES", {})  # without the snapshot the edit would change it
+    assert cc.build_key("walker", [walker]) != key
