@@ -94,6 +94,16 @@ _IMPORTED_SOURCES: dict[str, bytes] = {
     for pkg in ("eom", "neuromech") for f in sorted((Path(__file__).resolve().parent.parent / pkg).glob("*.py"))}
 
 
+def model_digest() -> str:
+    """A hash of :data:`_IMPORTED_SOURCES`: two processes with the same digest run the same model
+    (a search's workers check theirs against their parent's, :mod:`optim.backends`)."""
+    h = hashlib.sha256()
+    for name in sorted(_IMPORTED_SOURCES):
+        h.update(name.rsplit("/", 1)[-1].encode())
+        h.update(_IMPORTED_SOURCES[name])
+    return h.hexdigest()[:20]
+
+
 def source_bytes(path: str | Path) -> bytes:
     """The contents of ``path`` for :func:`build_key`: a model source as it was imported
     (:data:`_IMPORTED_SOURCES`), any other file as it is now."""

@@ -100,14 +100,23 @@ class SerialBackend(Backend):
 # ----------------------------------------------------------------------------- processes
 
 
-def _worker_main(conn, spec: ProblemSpec, parent_pid: int | None = None) -> None:
+def _worker_main(conn, spec: ProblemSpec, parent_pid: int | None = None, model: str | None = None) -> None:
     """A local worker: load once, then evaluate ``(i, x)`` messages until EOF or ``None``; it
-    ends with its parent ``parent_pid`` (:func:`optim.orphan.exit_with_parent`)."""
+    ends with its parent ``parent_pid`` (:func:`optim.orphan.exit_with_parent`).  A worker whose
+    model (:func:`eom.compile.model_digest`) is not its parent's ``model`` -- a source edited
+    after the search started -- answers ``("stale", pid, message)`` and ends."""
     if parent_pid is not None:
         from optim.orphan import exit_with_parent
 
         exit_with_parent(parent_pid)
     try:
+        from eom.compile import model_digest
+
+        if model is not None and model_digest() != model:
+            conn.send(("stale", os.getpid(), "the model's source files (eom/, neuromech/) changed after this search "
+                       "started: a worker started now would run another model than the search's; the evaluations "
+                       "so far are kept, run the command again to resume with the model as it is now"))
+            return
         context(spec).warm_up()
         conn.send(("ready", os.getpid()))
         while True:
@@ -126,7 +135,9 @@ def _worker_main(conn, spec: ProblemSpec, parent_pid: int | None = None) -> None
 class _Worker:
     def __init__(self, mpctx, spec: ProblemSpec) -> None:
         self.conn, child = mpctx.Pipe()
-        self.proc = mpctx.Process(target=_worker_main, args=(child, spec, os.getpid()), daemon=True)
+        from eom.compile import model_digest
+
+        self.proc = mpctx.Process(target=_worker_main, args=(child, spec, os.getpid(), model_digest()), daemon=True)
         self.proc.start()
         child.close()
         self.ready = False
@@ -192,6 +203,8 @@ class ProcessBackend(Backend):
                 if msg is not None and msg[0] == "ready":
                     w.ready = True
                     continue
+                if msg is not None and msg[0] == "stale":
+                    raise BackendError(msg[2])
                 if msg is not None and msg[0] == "done":
                     _, i, rec = msg
                     w.task = None

@@ -213,6 +213,23 @@ def test_hung_simulation_timed_out_and_dead_worker_retried(tmp_path: Path) -> No
     assert rec["attempts"] == 2 and rec["metrics"]["status"] not in ("crashed", "error")
 
 
+def test_a_worker_running_another_model_than_its_search_stops_it_by_name(monkeypatch) -> None:
+    """A worker spawned after a model source was edited (its model digest differs from its
+    parent's) must not evaluate: the backend raises a BackendError saying so, instead of storing
+    every evaluation as failed (session 11: a parameter added during two participants' fits)."""
+    import eom.compile
+    from optim.backends import BackendError, ProcessBackend
+    from optim.cost import paper_cost
+    from optim.problem import ProblemSpec
+    from optim.space import Scaling
+
+    s = Scaling()
+    monkeypatch.setattr(eom.compile, "model_digest", lambda: "a model edited since")
+    with ProcessBackend(ProblemSpec(cost=paper_cost(duration=0.3)), workers=1, timeout_s=30.0) as b:
+        with pytest.raises(BackendError, match="changed after this search started"):
+            b.map([s.xl])
+
+
 @pytest.mark.slow
 def test_worker_dying_every_time_is_recorded_as_crashed() -> None:
     from optim.backends import ProcessBackend
