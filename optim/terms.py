@@ -28,6 +28,8 @@ The walk search's (the steady walk: the second half of the record; see :class:`~
   pitch, hip angle, ankle vs hip work against issue 15's human targets; 10 where unmeasurable);
 * ``grf``: how far (BW) the median peak vertical GRF lies above issue 15's 1.5 body weights (3
   where unmeasurable);
+* ``hip_offset``: how far (degrees) the mean hip angle lies beyond 5 degrees of Winter's (30
+  where unmeasurable);
 * ``hip_over_ankle``: how much more positive work per stride (J/kg) the hip does than the ankle
   (0 when the ankle propels; 3 where unmeasurable);
 * ``tendon``: how far the Hill units' tendons stretch beyond the 10 % strain at F_max a human
@@ -144,6 +146,17 @@ def grf(run: Run, cost: Cost) -> float:
     bound = next(b for name, b, _, _ in HUMAN_TARGETS if name == "peak_grf_bw")
     v = run.human_measure("peak_grf_bw")
     return 3.0 if v is None else max(0.0, v - bound)
+
+
+@term("hip_offset")
+def hip_offset(run: Run, cost: Cost) -> float:
+    """How far (degrees) the steady walk's mean hip angle lies beyond issue 15's 5 degrees of Winter's
+    mean (:data:`neuromech.mechanisms.HUMAN_TARGETS`): 0 within it, 30 where unmeasurable."""
+    from neuromech.mechanisms import HUMAN_TARGETS
+
+    bound = next(b for name, b, _, _ in HUMAN_TARGETS if name == "hip_mean_abs_diff_deg")
+    v = run.human_measure("hip_mean_abs_diff_deg")
+    return 30.0 if v is None else max(0.0, v - bound)
 
 
 @term("hip_over_ankle")

@@ -211,7 +211,7 @@ def test_a_start_path_names_the_participant_so_one_scenario_fits_each_from_its_o
         parse_scenario({**doc, "participant": "WBDS04"}, tmp_path)
 
 
-def test_the_search_terms_grf_and_hip_over_ankle_measure_issue_15s_targets():
+def test_the_search_terms_grf_hip_over_ankle_and_hip_offset_measure_issue_15s_targets():
     """``grf``: the steady walk's median peak vertical GRF (BW) minus 1.5, 0 below; 3 without
     records.  WBDS19's session-10 optimum lands at ~1.53 BW, WBDS01's at ~1.26.  ``hip_over_ankle``:
     the hip's positive work per stride beyond the ankle's (both hip-driven: > 0)."""
@@ -235,7 +235,10 @@ def test_the_search_terms_grf_and_hip_over_ankle_measure_issue_15s_targets():
         hm = human_measures_of(res, run.steady_from)
         excess = hm["hip_work_pos_J_per_kg"] - hm["ankle_work_pos_J_per_kg"]
         assert TERMS["hip_over_ankle"](run, cost) == pytest.approx(max(0.0, excess), abs=1e-12) and excess > 0
+        off = hm["hip_mean_abs_diff_deg"]
+        assert TERMS["hip_offset"](run, cost) == pytest.approx(max(0.0, off - 5.0), abs=1e-12) and off < 5.0
         seen[name] = peak
     assert seen["WBDS19"] > 1.5 > seen["WBDS01"] > 1.0 and np.isfinite(list(seen.values())).all()
     m = Metrics.failed("error", "no records", 20.0)
     assert f(Run(Trial(), m), cost) == 3.0 and TERMS["hip_over_ankle"](Run(Trial(), m), cost) == 3.0
+    assert TERMS["hip_offset"](Run(Trial(), m), cost) == 30.0
