@@ -243,6 +243,10 @@ def _stage_best(stage, folder: Path) -> dict:
         from optim.space import design_scaling
 
         info = write_results(folder, folder / "results")
+        failed = {k: c.get("cause") for k, c in (info.get("robustness") or {}).items() if c.get("status") == "error"}
+        if failed:  # the check could not run (not: the optimum fell); the stage is not done until it has
+            raise FitError(f"{folder}: the optimum's re-simulation could not run ({failed}); the stage's evaluations "
+                           "are kept: run the same command again to redo the check")
         if info.get("optimum"):
             opt = json.loads((folder / "results" / "optimum.json").read_text())
             checked = robust(info["robustness"], stage.cost.band, stage.cost.mechanism_max)

@@ -344,3 +344,31 @@ def test_an_nsga_stages_best_keeps_the_parameters_its_design_adds(tmp_path: Path
     best = _stage_best(stage, tmp_path)
     assert best["walker"] and best["values"]["hip_S0"] == 0.0777 and best["values"]["APF_G_L"] == 0.42
     assert set(best["values"]) == set(OPTIMISED) | {"hip_S0"}
+
+
+def test_an_nsga_stage_whose_optimum_check_cannot_run_is_not_marked_done(tmp_path: Path, monkeypatch) -> None:
+    """Session 11: a fit whose model changed under it could not re-simulate its optimum (status
+    "error"); the stage was marked done with its first walker as the fit's optimum, and a resume
+    never redid the check.  Now the stage's best raises FitError naming why, so ``done`` is not written
+    and running the command again redoes the check."""
+    import optim.results
+    from optim.fit import FitError, _stage_best
+    from optim.scenario import parse_scenario
+
+    doc = {"participant": "nominal", "stage": [{"name": "nsga", "algorithm": "nsga2", "pop_size": 4,
+                                                 "objectives": ["eq12", "eq14"], "constraints": ["staged_band"]}]}
+    stage = parse_scenario(doc).stages[0]
+    broken = {"half_step": {"status": "error", "cause": "KeyError: 'a parameter'"},
+              "double_duration": {"status": "completed"}}
+    monkeypatch.setattr(optim.results, "write_results", lambda folder, out: {"optimum": {"idx": 0},
+                                                                             "robustness": broken})
+    with pytest.raises(FitError, match="could not run.*KeyError"):
+        _stage_best(stage, tmp_path)
+    fell = {"half_step": {"status": "fell", "cause": "hip too low", "speed": None},
+            "double_duration": {"status": "completed", "speed": 1.25, "mechanism": 0.0}}
+    from neuromech.params import PARAM_NAMES, nominal_params
+
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "optimum.json").write_text(json.dumps(dict(zip(PARAM_NAMES, map(float, nominal_params())))))
+    monkeypatch.setattr(optim.results, "write_results", lambda folder, out: {"optimum": {"idx": 0}, "robustness": fell})
+    assert _stage_best(stage, tmp_path)["walker"] is False  # a fall in the check is a result, not an error
