@@ -289,6 +289,13 @@ def human_measures_of(res: SimResult, t_from: float) -> dict[str, float]:
             "limit_work_J_per_kg": -limits / metrics.body_mass(h.p)}
 
 
+def target_excess(name: str, value: float) -> float:
+    """How far ``value`` of the measure ``name`` lies beyond its bound in :data:`HUMAN_TARGETS`, in
+    the measure's unit: 0 when the target is met (KeyError for a name without a target)."""
+    bound, kind = next((b, k) for n, b, k, _ in HUMAN_TARGETS if n == name)
+    return max(0.0, value - bound if kind == "max" else bound - value)
+
+
 def human_penalty(res: SimResult, t_from: float) -> float:
     """0 when the walk meets every target of :data:`HUMAN_TARGETS` (after ``t_from``), else the
     sum of the normalised distances beyond them, each capped at 3; 10 where it cannot be
@@ -298,10 +305,9 @@ def human_penalty(res: SimResult, t_from: float) -> float:
     except Exception:
         return 10.0
     pen = 0.0
-    for name, bound, kind, scale in HUMAN_TARGETS:
+    for name, _, _, scale in HUMAN_TARGETS:
         v = m[name]
         if not np.isfinite(v):
             return 10.0
-        excess = v - bound if kind == "max" else bound - v
-        pen += min(3.0, max(0.0, excess) / scale)
+        pen += min(3.0, target_excess(name, v) / scale)
     return float(pen)

@@ -355,7 +355,7 @@ def foot_placement(com, comv, stance_x, P):
 
 
 def controls(leg: str, sm: Machines, apf: HillUnit, hf: HillUnit, hip, hip_rate, pitch, pitch_rate, pitch_d,
-             pitch_rate_d, leg_load, S, P, placement=0.0, speed=None) -> Controls:
+             pitch_rate_d, leg_load, S, P, placement, speed) -> Controls:
     """Reflexes and PD controllers of a leg (delayed signals from the shift registers);
     ``placement`` (rad) is added to the swing thigh references (:func:`foot_placement`); ``speed``
     (m/s), the centre of mass's forward velocity, scales the soleus feedback by
@@ -363,9 +363,8 @@ def controls(leg: str, sm: Machines, apf: HillUnit, hf: HillUnit, hip, hip_rate,
     fF, fV, fL = reflex.apf_feedback(delay.delayed(S[f"buf_apf_F_{leg}"], apf.force),
                                      delay.delayed(S[f"buf_apf_v_{leg}"], apf.v_ce),
                                      delay.delayed(S[f"buf_apf_l_{leg}"], apf.lce), P)
-    if speed is not None:
-        scale = ca.fmax(0.0, 1.0 + P["APF_speed_gain"] * (P["APF_speed_ref"] - speed))
-        fF, fV, fL = fF * scale, fV * scale, fL * scale
+    scale = ca.fmax(0.0, 1.0 + P["APF_speed_gain"] * (P["APF_speed_ref"] - speed))
+    fF, fV, fL = fF * scale, fV * scale, fL * scale
     on = fsm.in_state(sm.ankle, fsm.Ankle.STANCE)
     fb = SoleusFeedback(ca.if_else(on, fF, 0.0), ca.if_else(on, fV, 0.0), ca.if_else(on, fL, 0.0))
     s_apf = reflex.clip_stim(ca.if_else(on, P["prestim"] + fF + fV + fL, P["prestim"]), P)

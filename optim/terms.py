@@ -136,27 +136,28 @@ def human(run: Run, cost: Cost) -> float:
     return 10.0 if p is None else p
 
 
+def _beyond_human_target(run: Run, name: str, unmeasured: float) -> float:
+    """:func:`neuromech.mechanisms.target_excess` of the steady walk's measure ``name``;
+    ``unmeasured`` where it cannot be measured."""
+    from neuromech.mechanisms import target_excess
+
+    v = run.human_measure(name)
+    return unmeasured if v is None else target_excess(name, v)
+
+
 @term("grf")
 def grf(run: Run, cost: Cost) -> float:
     """How far (body weights) the median peak vertical GRF per stride of the steady walk lies above
     issue 15's human limit (:data:`neuromech.mechanisms.HUMAN_TARGETS`, 1.5 BW): 0 at or below it,
     3 where unmeasurable."""
-    from neuromech.mechanisms import HUMAN_TARGETS
-
-    bound = next(b for name, b, _, _ in HUMAN_TARGETS if name == "peak_grf_bw")
-    v = run.human_measure("peak_grf_bw")
-    return 3.0 if v is None else max(0.0, v - bound)
+    return _beyond_human_target(run, "peak_grf_bw", 3.0)
 
 
 @term("hip_offset")
 def hip_offset(run: Run, cost: Cost) -> float:
     """How far (degrees) the steady walk's mean hip angle lies beyond issue 15's 5 degrees of Winter's
     mean (:data:`neuromech.mechanisms.HUMAN_TARGETS`): 0 within it, 30 where unmeasurable."""
-    from neuromech.mechanisms import HUMAN_TARGETS
-
-    bound = next(b for name, b, _, _ in HUMAN_TARGETS if name == "hip_mean_abs_diff_deg")
-    v = run.human_measure("hip_mean_abs_diff_deg")
-    return 30.0 if v is None else max(0.0, v - bound)
+    return _beyond_human_target(run, "hip_mean_abs_diff_deg", 30.0)
 
 
 @term("hip_over_ankle")
@@ -164,8 +165,7 @@ def hip_over_ankle(run: Run, cost: Cost) -> float:
     """How much more positive work per stride (J/kg) the hip does than the ankle over the steady
     walk (issue 15: the ankle, not the hip, propels): 0 when the ankle does at least as much, 3
     where unmeasurable."""
-    v = run.human_measure("hip_minus_ankle_work_J_per_kg")
-    return 3.0 if v is None else max(0.0, v)
+    return _beyond_human_target(run, "hip_minus_ankle_work_J_per_kg", 3.0)
 
 
 @term("tendon")

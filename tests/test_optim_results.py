@@ -147,29 +147,39 @@ def test_archive_carries_m_and_optimum_respects_the_mechanism_limit(tmp_path: Pa
     assert "APF_k" in json.loads((tmp_path / "res" / "optimum.json").read_text())
 
 
+def _store_of_band_walks(folder: Path, walks, seed: int, walker: bool | None = None):
+    """An open store of band walks, one evaluation per ``(cot, r, tendon)`` of ``walks`` in
+    generation 1, the paper's objectives and constraint with ``tendon`` as a second constraint."""
+    import numpy as np
+
+    from optim.evaluate import Metrics
+    from optim.objectives import objectives
+    from optim.space import Scaling
+    from optim.store import Store
+
+    s, rng = Scaling(), np.random.default_rng(seed)
+    store = Store(folder)
+    store.set("spec", {"participant": "WBDS01", "fixed": [], "duration": 20.0, "dt": 5e-4, "band": [1.2, 1.35],
+                       "seed": 1})
+    for k, (cot, r, tendon) in enumerate(walks):
+        m = _band_walk(cot, r, 0.05)
+        F, G = objectives(Metrics.from_dict(m))
+        x = rng.uniform(s.xl, s.xu)
+        rec = {"F": F, "G": np.append(G, tendon), "metrics": m, "values": s.values(x)}
+        store.add_evaluation(1, k, x, rec if walker is None else {**rec, "walker": walker})
+    return store
+
+
 def test_a_band_walker_violating_a_second_constraint_is_neither_archived_nor_the_optimum(tmp_path: Path) -> None:
     """A fit stage with two constraints (the band and ``tendon``): the store's ``g`` column holds
     the first only, so the walker with the best R, inside the band but over the tendon limit
     (G = [0, 0.02]), must be left out of archive.csv, the front and the optimum (participant 1's
     session-10 fit published such a walker before the fix)."""
-    import numpy as np
-
-    from optim.evaluate import Metrics
-    from optim.objectives import objectives
     from optim.results import HUMAN_NET_COT, write_results
-    from optim.space import Scaling
-    from optim.store import Store
 
-    s, rng = Scaling(), np.random.default_rng(1)
-    store = Store(tmp_path / "run")
+    cot = HUMAN_NET_COT[0]
+    store = _store_of_band_walks(tmp_path / "run", ((cot, 0.80, 0.0), (cot, 0.95, 0.02), (cot, 0.70, 0.0)), seed=1)
     try:
-        store.set("spec", {"participant": "WBDS01", "fixed": [], "duration": 20.0, "dt": 5e-4, "band": [1.2, 1.35],
-                           "seed": 1})
-        for k, (r, tendon) in enumerate(((0.80, 0.0), (0.95, 0.02), (0.70, 0.0))):
-            m = _band_walk(HUMAN_NET_COT[0], r, 0.05)
-            F, G = objectives(Metrics.from_dict(m))
-            x = rng.uniform(s.xl, s.xu)
-            store.add_evaluation(1, k, x, {"F": F, "G": np.append(G, tendon), "metrics": m, "values": s.values(x)})
         assert [row["g"] > 0 for row in store.evaluations()] == [False, False, False]
     finally:
         store.close()
@@ -186,25 +196,12 @@ def test_search_progress_counts_no_walker_that_violates_a_second_constraint(tmp_
     """The search's walker count, first walker and best design (what a fit stage reports and
     resumes from) use every constraint, not the store's ``g`` column (the first only): a walker in
     the band with the lowest COT but over the tendon limit (G = [0, 0.02]) is none of them."""
-    import numpy as np
-
-    from optim.evaluate import Metrics
-    from optim.objectives import objectives
     from optim.search import best_row, first_walker, walker_stats
-    from optim.space import Scaling
-    from optim.store import Store, row_is_feasible_walker
+    from optim.store import row_is_feasible_walker
 
-    s, rng = Scaling(), np.random.default_rng(2)
-    store = Store(tmp_path / "run")
+    store = _store_of_band_walks(tmp_path / "run", ((0.25, 0.9, 0.02), (0.30, 0.9, 0.0), (0.35, 0.9, 0.0)), seed=2,
+                                 walker=True)
     try:
-        store.set("spec", {"participant": "WBDS01", "fixed": [], "duration": 20.0, "dt": 5e-4, "band": [1.2, 1.35],
-                           "seed": 1})
-        for k, (cot, tendon) in enumerate(((0.25, 0.02), (0.30, 0.0), (0.35, 0.0))):
-            m = _band_walk(cot, 0.9, 0.05)
-            F, G = objectives(Metrics.from_dict(m))
-            x = rng.uniform(s.xl, s.xu)
-            store.add_evaluation(1, k, x, {"F": F, "G": np.append(G, tendon), "metrics": m, "values": s.values(x),
-                                           "walker": True})
         rows = store.evaluations()
         assert [bool(r["walker"]) for r in rows] == [True, True, True]
         assert [row_is_feasible_walker(r) for r in rows] == [False, True, True]
